@@ -1,0 +1,1 @@
+//! Embree: bindings and a safe API. No RTC type leaves this module.

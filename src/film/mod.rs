@@ -1,0 +1,1 @@
+//! The film: per-pixel accumulation, AOVs, EXR and PNG output.

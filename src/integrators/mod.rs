@@ -1,0 +1,1 @@
+//! Integrators: the reference path tracer and the render loop.

@@ -1,0 +1,1 @@
+//! Lights: emissive triangles and punctual lights, and light samplers.

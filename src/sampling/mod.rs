@@ -1,0 +1,6 @@
+//! Random numbers, warps from the unit square to shapes (each `sample_*` beside its `pdf_*`), and
+//! discrete distributions.
+
+pub mod rng;
+
+pub use rng::Rng;

@@ -1,0 +1,73 @@
+//! Perspective cameras (glTF convention: looking down -Z, +Y up, vertical field of view).
+
+use glam::{Affine3A, Vec2, Vec3};
+
+use super::Bounds;
+
+/// A pinhole perspective camera.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// The camera's name (glTF camera or node name), used by `--camera NAME`.
+    pub name: String,
+    /// Camera-to-world transform (rigid; scale is removed by the loader).
+    pub world_from_camera: Affine3A,
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+}
+
+impl Camera {
+    /// A camera that frames `bounds`: looking at its centre from the +Z side, slightly above,
+    /// with a 45° vertical field of view.
+    pub fn framing(bounds: &Bounds) -> Camera {
+        let yfov = 45f32.to_radians();
+        let (center, radius) = if bounds.is_empty() {
+            (Vec3::ZERO, 1.0)
+        } else {
+            (bounds.center(), (0.5 * bounds.diagonal()).max(1e-3))
+        };
+        let dist = radius / (0.5 * yfov).sin() * 1.05;
+        let eye = center + Vec3::new(0.0, 0.35, 1.0).normalize() * dist;
+        let view = glam::Mat4::look_at_rh(eye, center, Vec3::Y);
+        Camera {
+            name: "framing".to_string(),
+            world_from_camera: Affine3A::from_mat4(view.inverse()),
+            yfov,
+        }
+    }
+
+    /// The world-space ray (origin, unit direction) through film position `film` in pixels
+    /// (x right, y down) of an image `width` × `height`.
+    pub fn generate_ray(&self, film: Vec2, width: u32, height: u32) -> (Vec3, Vec3) {
+        let aspect = width as f32 / height as f32;
+        let tan_half = (0.5 * self.yfov).tan();
+        let ndc_x = (2.0 * film.x / width as f32 - 1.0) * aspect * tan_half;
+        let ndc_y = (1.0 - 2.0 * film.y / height as f32) * tan_half;
+        let dir_camera = Vec3::new(ndc_x, ndc_y, -1.0).normalize();
+        let origin = self.world_from_camera.transform_point3(Vec3::ZERO);
+        let dir = self
+            .world_from_camera
+            .transform_vector3(dir_camera)
+            .normalize();
+        (origin, dir)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centre_ray_looks_down_minus_z() {
+        let cam = Camera {
+            name: "c".into(),
+            world_from_camera: Affine3A::IDENTITY,
+            yfov: 1.0,
+        };
+        let (o, d) = cam.generate_ray(Vec2::new(50.0, 25.0), 100, 50);
+        assert_eq!(o, Vec3::ZERO);
+        assert!((d - Vec3::NEG_Z).length() < 1e-6, "{d}");
+        // Top edge of the image is at +tan(yfov/2) in y.
+        let (_, d) = cam.generate_ray(Vec2::new(50.0, 0.0), 100, 50);
+        assert!((d.y / -d.z - (0.5f32).tan()).abs() < 1e-5);
+    }
+}
