@@ -5,8 +5,12 @@
 //! into the acceleration structure once.
 
 pub mod camera;
+pub mod gltf;
+pub mod info;
+pub mod generate;
 
 pub use camera::Camera;
+pub use self::gltf::{load, load_from_slice, LoadError};
 
 use glam::{Affine3A, Vec2, Vec3, Vec4};
 

@@ -1,0 +1,1 @@
+//! `restir info`: a human-readable summary of a loaded scene.
