@@ -1,0 +1,803 @@
+//! Sample accumulation: the [`Film`], its parallel row views and its mergeable tiles.
+//!
+//! Reconstruction is a box filter: a sample counts only for the pixel it was jittered in, and a
+//! pixel's value is the mean of its accepted samples. Sums are kept in `f64` (one addition per
+//! sample, so the relative rounding error after N samples is about N · 2⁻⁵³, negligible for any
+//! sample count a `u32` can hold), which makes Kahan summation unnecessary.
+//!
+//! Determinism: a pixel's sums are only ever updated by one thread, in an order fixed by the
+//! caller (the order in which that thread adds its samples, and the order in which tiles are
+//! merged). [`Film::rows_mut`] hands each row to exactly one rayon task; [`Film::tiles`] and
+//! [`Film::merge_tile`] let tiles be rendered in parallel and merged sequentially in a fixed
+//! order. Neither depends on the number of threads.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::aov::{Aov, AovSet};
+use super::image::{pixel_count, Channel, Image};
+use super::FilmError;
+
+/// One camera sample's contribution to the film.
+///
+/// The AOV fields are read only when the film records that AOV; a renderer that records none
+/// may leave them at their defaults ([`FilmSample::new`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilmSample {
+    /// Linear RGB radiance estimate carried by the camera ray.
+    pub radiance: Vec3,
+    /// Albedo at the first hit (0 for an escaped ray).
+    pub albedo: Vec3,
+    /// World-space shading normal at the first hit (0 for an escaped ray).
+    pub normal: Vec3,
+    /// Camera-ray distance to the first hit; `None` when the ray escaped the scene.
+    pub depth: Option<f32>,
+}
+
+impl FilmSample {
+    /// A sample with radiance only: zero albedo and normal, no hit.
+    pub fn new(radiance: Vec3) -> FilmSample {
+        FilmSample {
+            radiance,
+            albedo: Vec3::ZERO,
+            normal: Vec3::ZERO,
+            depth: None,
+        }
+    }
+
+    /// Whether every component the film records under `aovs` is finite.
+    fn is_finite_for(&self, aovs: AovSet) -> bool {
+        self.radiance.is_finite()
+            && (!aovs.contains(Aov::Albedo) || self.albedo.is_finite())
+            && (!aovs.contains(Aov::Normal) || self.normal.is_finite())
+            && (!aovs.contains(Aov::Depth) || self.depth.map_or(true, f32::is_finite))
+    }
+}
+
+/// A pixel's radiance accumulator: the sum of its accepted samples and how many samples were
+/// accepted and rejected.
+///
+/// Negative radiance components are accepted and averaged unchanged (clamping would bias the
+/// estimator); only NaN and ±infinity are rejected.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pixel {
+    radiance_sum: [f64; 3],
+    accepted: u32,
+    rejected: u32,
+}
+
+impl Pixel {
+    /// The number of samples added to this pixel.
+    pub fn accepted(&self) -> u32 {
+        self.accepted
+    }
+
+    /// The number of samples refused because a recorded component was NaN or infinite.
+    pub fn rejected(&self) -> u32 {
+        self.rejected
+    }
+
+    /// The sum of the accepted radiance samples.
+    pub fn radiance_sum(&self) -> [f64; 3] {
+        self.radiance_sum
+    }
+
+    /// The mean accepted radiance (0 when no sample was accepted).
+    pub fn mean_radiance(&self) -> [f64; 3] {
+        if self.accepted == 0 {
+            return [0.0; 3];
+        }
+        let n = f64::from(self.accepted);
+        self.radiance_sum.map(|s| s / n)
+    }
+
+    fn merge(&mut self, other: &Pixel) {
+        for (s, o) in self.radiance_sum.iter_mut().zip(other.radiance_sum) {
+            *s += o;
+        }
+        self.accepted = self.accepted.saturating_add(other.accepted);
+        self.rejected = self.rejected.saturating_add(other.rejected);
+    }
+}
+
+/// Depth accumulator: sum over the samples whose camera ray hit something.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct DepthSum {
+    sum: f64,
+    hits: u32,
+}
+
+/// Owned accumulators for a rectangle of pixels. AOV buffers not recorded are empty.
+#[derive(Clone, Debug, PartialEq)]
+struct Buffers {
+    aovs: AovSet,
+    pixels: Vec<Pixel>,
+    albedo: Vec<[f64; 3]>,
+    normal: Vec<[f64; 3]>,
+    depth: Vec<DepthSum>,
+}
+
+impl Buffers {
+    fn new(count: usize, aovs: AovSet) -> Buffers {
+        let len = |aov| if aovs.contains(aov) { count } else { 0 };
+        Buffers {
+            aovs,
+            pixels: vec![Pixel::default(); count],
+            albedo: vec![[0.0; 3]; len(Aov::Albedo)],
+            normal: vec![[0.0; 3]; len(Aov::Normal)],
+            depth: vec![DepthSum::default(); len(Aov::Depth)],
+        }
+    }
+
+    fn view(&mut self) -> PixelsMut<'_> {
+        PixelsMut {
+            aovs: self.aovs,
+            pixels: &mut self.pixels,
+            albedo: &mut self.albedo,
+            normal: &mut self.normal,
+            depth: &mut self.depth,
+        }
+    }
+}
+
+/// Mutable accumulators for a run of pixels; AOV slices not recorded are empty.
+#[derive(Debug)]
+struct PixelsMut<'a> {
+    aovs: AovSet,
+    pixels: &'a mut [Pixel],
+    albedo: &'a mut [[f64; 3]],
+    normal: &'a mut [[f64; 3]],
+    depth: &'a mut [DepthSum],
+}
+
+fn add3(sum: &mut [f64; 3], v: Vec3) {
+    for (s, x) in sum.iter_mut().zip(v.to_array()) {
+        *s += f64::from(x);
+    }
+}
+
+impl PixelsMut<'_> {
+    /// Adds `sample` to pixel `i` of the run; `false` if it was rejected (and counted).
+    fn add(&mut self, i: usize, sample: &FilmSample) -> bool {
+        let Some(pixel) = self.pixels.get_mut(i) else {
+            debug_assert!(false, "pixel {i} outside a run of {}", self.pixels.len());
+            return false;
+        };
+        if !sample.is_finite_for(self.aovs) {
+            pixel.rejected = pixel.rejected.saturating_add(1);
+            return false;
+        }
+        add3(&mut pixel.radiance_sum, sample.radiance);
+        pixel.accepted = pixel.accepted.saturating_add(1);
+        if let Some(albedo) = self.albedo.get_mut(i) {
+            add3(albedo, sample.albedo);
+        }
+        if let Some(normal) = self.normal.get_mut(i) {
+            add3(normal, sample.normal);
+        }
+        if let (Some(depth), Some(d)) = (self.depth.get_mut(i), sample.depth) {
+            depth.sum += f64::from(d);
+            depth.hits = depth.hits.saturating_add(1);
+        }
+        true
+    }
+}
+
+/// The accumulation target of a render: `width × height` pixels of radiance plus the chosen
+/// AOVs. Pixel (0, 0) is the top-left corner; rows run top to bottom, as the camera's film
+/// coordinates do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Film {
+    width: u32,
+    height: u32,
+    buffers: Buffers,
+}
+
+impl Film {
+    /// An empty film recording radiance and `aovs`. Fails for a zero or unaddressable size.
+    pub fn new(width: u32, height: u32, aovs: AovSet) -> Result<Film, FilmError> {
+        let count = pixel_count(width, height)?;
+        Ok(Film {
+            width,
+            height,
+            buffers: Buffers::new(count, aovs),
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The AOVs recorded beside radiance.
+    pub fn aovs(&self) -> AovSet {
+        self.buffers.aovs
+    }
+
+    /// The accumulator of pixel (`x`, `y`), if inside the film.
+    pub fn pixel(&self, x: u32, y: u32) -> Option<&Pixel> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        self.buffers
+            .pixels
+            .get(y as usize * self.width as usize + x as usize)
+    }
+
+    /// Adds a sample to pixel (`x`, `y`) from a single thread. Returns `false` if the sample was
+    /// rejected (a recorded component is NaN or infinite; it is counted in
+    /// [`rejected_samples`](Self::rejected_samples)) or, as a caller bug caught by a debug
+    /// assertion, if the pixel is outside the film.
+    pub fn add_sample(&mut self, x: u32, y: u32, sample: &FilmSample) -> bool {
+        if x >= self.width || y >= self.height {
+            debug_assert!(
+                false,
+                "pixel ({x}, {y}) outside a {}x{} film",
+                self.width, self.height
+            );
+            return false;
+        }
+        let i = y as usize * self.width as usize + x as usize;
+        self.buffers.view().add(i, sample)
+    }
+
+    /// The film's rows as independent mutable views, for `rows_mut().for_each(|row| ...)` on
+    /// the rayon pool. Each row is handed to exactly one task, so the result is independent of
+    /// the thread count as long as each task adds its samples in a fixed order.
+    pub fn rows_mut(&mut self) -> impl IndexedParallelIterator<Item = FilmRow<'_>> + '_ {
+        let (width, height) = (self.width as usize, self.height as usize);
+        let aovs = self.buffers.aovs;
+        let Buffers {
+            pixels,
+            albedo,
+            normal,
+            depth,
+            ..
+        } = &mut self.buffers;
+        let albedo_rows = row_chunks(albedo, width, height);
+        let normal_rows = row_chunks(normal, width, height);
+        let depth_rows = row_chunks(depth, width, height);
+        pixels
+            .par_chunks_mut(width)
+            .zip(albedo_rows)
+            .zip(normal_rows)
+            .zip(depth_rows)
+            .enumerate()
+            .map(move |(y, (((pixels, albedo), normal), depth))| FilmRow {
+                y: y as u32,
+                view: PixelsMut {
+                    aovs,
+                    pixels,
+                    albedo,
+                    normal,
+                    depth,
+                },
+            })
+    }
+
+    /// An empty tile covering the rectangle at (`x0`, `y0`) of size `width × height`, clipped to
+    /// the film (possibly to nothing), recording the film's AOVs.
+    pub fn tile(&self, x0: u32, y0: u32, width: u32, height: u32) -> FilmTile {
+        let x0 = x0.min(self.width);
+        let y0 = y0.min(self.height);
+        let width = width.min(self.width - x0);
+        let height = height.min(self.height - y0);
+        FilmTile {
+            x0,
+            y0,
+            width,
+            height,
+            buffers: Buffers::new(width as usize * height as usize, self.buffers.aovs),
+        }
+    }
+
+    /// Empty tiles of at most `tile_size × tile_size` pixels (a size of 0 is taken as 1)
+    /// covering the film without overlap, in row-major tile order. Render them in parallel,
+    /// keep them in this order (e.g. `into_par_iter().map(..).collect::<Vec<_>>()`), and
+    /// [`merge_tile`](Self::merge_tile) them one after another.
+    pub fn tiles(&self, tile_size: u32) -> Vec<FilmTile> {
+        let size = tile_size.max(1);
+        let mut tiles = Vec::new();
+        for y0 in (0..self.height).step_by(size as usize) {
+            for x0 in (0..self.width).step_by(size as usize) {
+                tiles.push(self.tile(x0, y0, size, size));
+            }
+        }
+        tiles
+    }
+
+    /// Adds a tile's sums and counts into the film. Tiles should come from [`tile`](Self::tile)
+    /// or [`tiles`](Self::tiles) of a film of this size and AOV set (checked by a debug
+    /// assertion; AOVs the tile lacks are left unchanged). Merging tiles that overlap a pixel in
+    /// different orders can change that pixel's last bits; merge in a fixed order.
+    pub fn merge_tile(&mut self, tile: &FilmTile) {
+        debug_assert_eq!(
+            tile.buffers.aovs, self.buffers.aovs,
+            "tile AOVs differ from film"
+        );
+        debug_assert!(
+            tile.x0 + tile.width <= self.width && tile.y0 + tile.height <= self.height,
+            "tile outside the film"
+        );
+        let width = self.width as usize;
+        let tw = tile.width as usize;
+        let film = &mut self.buffers;
+        let src = &tile.buffers;
+        for ty in 0..tile.height as usize {
+            let start = (tile.y0 as usize + ty) * width + tile.x0 as usize;
+            let range = start..start + tw;
+            let src_range = ty * tw..(ty + 1) * tw;
+            merge_slices(
+                &mut film.pixels,
+                range.clone(),
+                &src.pixels,
+                src_range.clone(),
+                Pixel::merge,
+            );
+            merge_slices(
+                &mut film.albedo,
+                range.clone(),
+                &src.albedo,
+                src_range.clone(),
+                merge3,
+            );
+            merge_slices(
+                &mut film.normal,
+                range.clone(),
+                &src.normal,
+                src_range.clone(),
+                merge3,
+            );
+            merge_slices(&mut film.depth, range, &src.depth, src_range, |d, s| {
+                d.sum += s.sum;
+                d.hits = d.hits.saturating_add(s.hits);
+            });
+        }
+    }
+
+    /// Total accepted samples over all pixels.
+    pub fn accepted_samples(&self) -> u64 {
+        self.buffers
+            .pixels
+            .iter()
+            .map(|p| u64::from(p.accepted))
+            .sum()
+    }
+
+    /// Total samples rejected for a NaN or infinite component, over all pixels.
+    pub fn rejected_samples(&self) -> u64 {
+        self.buffers
+            .pixels
+            .iter()
+            .map(|p| u64::from(p.rejected))
+            .sum()
+    }
+
+    /// The resolved image: per-pixel means of the accepted samples as channels `R`, `G`, `B`
+    /// (0 for a pixel without samples), then each recorded AOV's layer-prefixed channels
+    /// (see [`Aov::channel_names`]). Depth is averaged over the samples that hit and is `+inf`
+    /// where none did.
+    pub fn image(&self) -> Image {
+        let b = &self.buffers;
+        let inv_counts: Vec<f64> = b
+            .pixels
+            .iter()
+            .map(|p| {
+                if p.accepted == 0 {
+                    0.0
+                } else {
+                    1.0 / f64::from(p.accepted)
+                }
+            })
+            .collect();
+        let mut channels: Vec<(&str, Vec<f32>)> = Vec::new();
+        let mut push_means3 = |names: &[&'static str], sums: &[[f64; 3]]| {
+            for (c, &name) in names.iter().enumerate() {
+                let data = sums
+                    .iter()
+                    .zip(&inv_counts)
+                    .map(|(s, &inv)| (s[c] * inv) as f32)
+                    .collect();
+                channels.push((name, data));
+            }
+        };
+        let radiance: Vec<[f64; 3]> = b.pixels.iter().map(|p| p.radiance_sum).collect();
+        push_means3(&["R", "G", "B"], &radiance);
+        if b.aovs.contains(Aov::Albedo) {
+            push_means3(Aov::Albedo.channel_names(), &b.albedo);
+        }
+        if b.aovs.contains(Aov::Normal) {
+            push_means3(Aov::Normal.channel_names(), &b.normal);
+        }
+        if b.aovs.contains(Aov::Depth) {
+            let data = b
+                .depth
+                .iter()
+                .map(|d| {
+                    if d.hits == 0 {
+                        f32::INFINITY
+                    } else {
+                        (d.sum / f64::from(d.hits)) as f32
+                    }
+                })
+                .collect();
+            channels.push((Aov::Depth.channel_names()[0], data));
+        }
+        let channels = channels
+            .into_iter()
+            .map(|(name, data)| Channel {
+                name: name.to_owned(),
+                data,
+            })
+            .collect();
+        Image::from_valid_parts(self.width, self.height, channels)
+    }
+}
+
+fn merge3(d: &mut [f64; 3], s: &[f64; 3]) {
+    for (d, s) in d.iter_mut().zip(s) {
+        *d += s;
+    }
+}
+
+/// Merges `src[src_range]` into `dst[range]` element-wise; a no-op when either buffer is empty
+/// (an AOV one side does not record).
+fn merge_slices<T>(
+    dst: &mut [T],
+    range: std::ops::Range<usize>,
+    src: &[T],
+    src_range: std::ops::Range<usize>,
+    merge: impl Fn(&mut T, &T),
+) {
+    if let (Some(d), Some(s)) = (dst.get_mut(range), src.get(src_range)) {
+        d.iter_mut().zip(s).for_each(|(d, s)| merge(d, s));
+    }
+}
+
+/// `height` rows of `width` elements of `buf`, or `height` empty slices if `buf` is empty.
+fn row_chunks<T>(buf: &mut [T], width: usize, height: usize) -> Vec<&mut [T]> {
+    if buf.is_empty() {
+        (0..height).map(|_| <&mut [T]>::default()).collect()
+    } else {
+        buf.chunks_mut(width).collect()
+    }
+}
+
+/// A mutable view of one film row, obtained from [`Film::rows_mut`].
+#[derive(Debug)]
+pub struct FilmRow<'a> {
+    y: u32,
+    view: PixelsMut<'a>,
+}
+
+impl FilmRow<'_> {
+    /// The row's y coordinate in the film.
+    pub fn y(&self) -> u32 {
+        self.y
+    }
+
+    /// The row's width in pixels (the film's width).
+    pub fn width(&self) -> u32 {
+        self.view.pixels.len() as u32
+    }
+
+    /// The accumulator of pixel `x` of this row, if inside it.
+    pub fn pixel(&self, x: u32) -> Option<&Pixel> {
+        self.view.pixels.get(x as usize)
+    }
+
+    /// Adds a sample to pixel `x` of this row; as [`Film::add_sample`].
+    pub fn add_sample(&mut self, x: u32, sample: &FilmSample) -> bool {
+        self.view.add(x as usize, sample)
+    }
+}
+
+/// A rectangle of accumulators owned by one task, merged into its [`Film`] with
+/// [`Film::merge_tile`]. Coordinates are film coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FilmTile {
+    x0: u32,
+    y0: u32,
+    width: u32,
+    height: u32,
+    buffers: Buffers,
+}
+
+impl FilmTile {
+    /// The film column of the tile's left edge.
+    pub fn x0(&self) -> u32 {
+        self.x0
+    }
+
+    /// The film row of the tile's top edge.
+    pub fn y0(&self) -> u32 {
+        self.y0
+    }
+
+    /// Width in pixels (0 if clipped away).
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels (0 if clipped away).
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Whether film pixel (`x`, `y`) lies in the tile.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x0 && y >= self.y0 && x - self.x0 < self.width && y - self.y0 < self.height
+    }
+
+    /// Adds a sample to film pixel (`x`, `y`), which must lie in the tile; as
+    /// [`Film::add_sample`].
+    pub fn add_sample(&mut self, x: u32, y: u32, sample: &FilmSample) -> bool {
+        if !self.contains(x, y) {
+            debug_assert!(false, "pixel ({x}, {y}) outside tile {self:?}");
+            return false;
+        }
+        let i = (y - self.y0) as usize * self.width as usize + (x - self.x0) as usize;
+        self.buffers.view().add(i, sample)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::rng::Rng;
+
+    /// The `s`-th sample of pixel (x, y). The red channel spans 2⁸⁰ of dynamic range, more than
+    /// an `f64` holds exactly, so its sums depend on the order of addition.
+    fn sample_for(x: u32, y: u32, s: u32) -> FilmSample {
+        let mut rng = Rng::for_key(7, &[u64::from(x), u64::from(y), u64::from(s)]);
+        let heavy = (0.5 + rng.next_f32()) * 2f32.powi(rng.next_below(80) as i32 - 40);
+        FilmSample {
+            radiance: Vec3::new(heavy, rng.next_f32() * 3.7, -0.1 + rng.next_f32()),
+            albedo: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
+            normal: Vec3::new(rng.next_f32() - 0.5, 1.0, 0.3).normalize(),
+            depth: (rng.next_f32() < 0.8).then(|| 10.0 * rng.next_f32()),
+        }
+    }
+
+    const W: u32 = 37;
+    const H: u32 = 23;
+    const SPP: u32 = 9;
+
+    fn render_rows(threads: usize) -> Image {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut film = Film::new(W, H, AovSet::ALL).unwrap();
+        pool.install(|| {
+            film.rows_mut().for_each(|mut row| {
+                for x in 0..row.width() {
+                    for s in 0..SPP {
+                        row.add_sample(x, &sample_for(x, row.y(), s));
+                    }
+                }
+            })
+        });
+        film.image()
+    }
+
+    fn bits(image: &Image) -> Vec<(String, Vec<u32>)> {
+        image
+            .channels()
+            .iter()
+            .map(|c| (c.name.clone(), c.data.iter().map(|v| v.to_bits()).collect()))
+            .collect()
+    }
+
+    #[test]
+    fn non_finite_samples_are_rejected_and_counted() {
+        let mut film = Film::new(2, 1, AovSet::EMPTY.with(Aov::Albedo)).unwrap();
+        let good = FilmSample::new(Vec3::splat(2.0));
+        assert!(film.add_sample(0, 0, &good));
+        let bad_radiance = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
+        for (c, &v) in bad_radiance.iter().enumerate() {
+            let mut radiance = Vec3::ONE;
+            radiance[c] = v;
+            assert!(
+                !film.add_sample(0, 0, &FilmSample::new(radiance)),
+                "{radiance}"
+            );
+        }
+        let mut bad_albedo = good;
+        bad_albedo.albedo.y = f32::NAN;
+        assert!(!film.add_sample(1, 0, &bad_albedo));
+        // a non-finite value in an AOV the film does not record is irrelevant
+        let mut unrecorded = good;
+        unrecorded.normal = Vec3::splat(f32::INFINITY);
+        unrecorded.depth = Some(f32::NAN);
+        assert!(film.add_sample(1, 0, &unrecorded));
+
+        assert_eq!(film.rejected_samples(), 4);
+        assert_eq!(film.accepted_samples(), 2);
+        assert_eq!(film.pixel(0, 0).unwrap().rejected(), 3);
+        assert_eq!(film.pixel(1, 0).unwrap().rejected(), 1);
+        let image = film.image();
+        assert_eq!(image.rgb().unwrap(), vec![[2.0; 3], [2.0; 3]]);
+        assert!(image
+            .channels()
+            .iter()
+            .all(|c| c.data.iter().all(|v| v.is_finite())));
+
+        let mut depth_film = Film::new(1, 1, AovSet::EMPTY.with(Aov::Depth)).unwrap();
+        let mut infinite_depth = good;
+        infinite_depth.depth = Some(f32::INFINITY);
+        assert!(!depth_film.add_sample(0, 0, &infinite_depth));
+        assert_eq!(depth_film.rejected_samples(), 1);
+    }
+
+    #[test]
+    fn pixels_are_means_of_their_accepted_samples() {
+        let mut film = Film::new(3, 2, AovSet::ALL).unwrap();
+        let samples = [
+            (
+                Vec3::new(1.0, -2.0, 4.0),
+                Vec3::splat(0.2),
+                Vec3::Y,
+                Some(2.0),
+            ),
+            (Vec3::new(2.0, 0.0, 0.5), Vec3::splat(0.4), Vec3::X, None),
+            (
+                Vec3::new(6.0, 5.0, 0.0),
+                Vec3::splat(0.9),
+                Vec3::Z,
+                Some(5.0),
+            ),
+        ];
+        for (radiance, albedo, normal, depth) in samples {
+            let sample = FilmSample {
+                radiance,
+                albedo,
+                normal,
+                depth,
+            };
+            assert!(film.add_sample(2, 1, &sample));
+        }
+        film.add_sample(0, 0, &FilmSample::new(Vec3::NAN));
+        let image = film.image();
+        let at = |name: &str| image.channel(name).unwrap().data[5];
+        assert_eq!([at("R"), at("G"), at("B")], [3.0, 1.0, 1.5]);
+        assert!(
+            (at("albedo.G") - 0.5).abs() < 1e-7,
+            "albedo mean {}",
+            at("albedo.G")
+        );
+        let n = 1.0f32 / 3.0;
+        assert_eq!([at("normal.X"), at("normal.Y"), at("normal.Z")], [n, n, n]);
+        assert_eq!(at("depth.Z"), 3.5, "depth is the mean over the two hits");
+        // untouched and all-rejected pixels resolve to zero radiance and infinite depth
+        let zero = |name: &str, i: usize| image.channel(name).unwrap().data[i];
+        for i in [0, 1] {
+            assert_eq!([zero("R", i), zero("G", i), zero("B", i)], [0.0; 3]);
+            assert_eq!(zero("depth.Z", i), f32::INFINITY);
+        }
+        assert_eq!(film.pixel(2, 1).unwrap().mean_radiance(), [3.0, 1.0, 1.5]);
+        assert_eq!(
+            image
+                .channels()
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>(),
+            [
+                "R", "G", "B", "albedo.R", "albedo.G", "albedo.B", "normal.X", "normal.Y",
+                "normal.Z", "depth.Z"
+            ]
+        );
+        assert_eq!(
+            Film::new(3, 2, AovSet::EMPTY)
+                .unwrap()
+                .image()
+                .channels()
+                .len(),
+            3
+        );
+        assert!(Film::new(0, 2, AovSet::EMPTY).is_err());
+    }
+
+    #[test]
+    fn image_does_not_depend_on_thread_count_or_tiling() {
+        // the samples are order-sensitive: summing some pixel backwards changes its bits, so
+        // the equalities below would catch a merge that reorders additions
+        let order_sensitive = (0..W * H).any(|i| {
+            let (x, y) = (i % W, i / W);
+            let forward =
+                (0..SPP).fold(0.0f64, |s, k| s + f64::from(sample_for(x, y, k).radiance.x));
+            let backward = (0..SPP)
+                .rev()
+                .fold(0.0f64, |s, k| s + f64::from(sample_for(x, y, k).radiance.x));
+            forward.to_bits() != backward.to_bits()
+        });
+        assert!(
+            order_sensitive,
+            "test samples should make summation order observable"
+        );
+
+        let one = render_rows(1);
+        for threads in [2, 3] {
+            assert!(
+                bits(&render_rows(threads)) == bits(&one),
+                "rows rendered on {threads} threads differ from 1 thread"
+            );
+        }
+
+        // sequential reference
+        let mut sequential = Film::new(W, H, AovSet::ALL).unwrap();
+        for y in 0..H {
+            for x in 0..W {
+                for s in 0..SPP {
+                    sequential.add_sample(x, y, &sample_for(x, y, s));
+                }
+            }
+        }
+        assert!(
+            bits(&sequential.image()) == bits(&one),
+            "rows differ from sequential"
+        );
+
+        // tiles rendered in parallel, merged in order or in reverse: disjoint tiles commute
+        let render_tiles = |reverse: bool| {
+            let mut film = Film::new(W, H, AovSet::ALL).unwrap();
+            let mut tiles: Vec<FilmTile> = film
+                .tiles(8)
+                .into_par_iter()
+                .map(|mut tile| {
+                    for y in tile.y0()..tile.y0() + tile.height() {
+                        for x in tile.x0()..tile.x0() + tile.width() {
+                            for s in 0..SPP {
+                                tile.add_sample(x, y, &sample_for(x, y, s));
+                            }
+                        }
+                    }
+                    tile
+                })
+                .collect();
+            assert_eq!(tiles.len(), 5 * 3);
+            if reverse {
+                tiles.reverse();
+            }
+            for tile in &tiles {
+                film.merge_tile(tile);
+            }
+            film
+        };
+        let forward = render_tiles(false);
+        assert!(
+            bits(&forward.image()) == bits(&one),
+            "tiled render differs from rows"
+        );
+        assert!(
+            bits(&render_tiles(true).image()) == bits(&one),
+            "merge order mattered"
+        );
+        assert_eq!(forward.accepted_samples(), u64::from(W * H * SPP));
+    }
+
+    #[test]
+    fn progressive_tile_passes_accumulate() {
+        // two passes over the same pixels: the merged sums hold every sample of both
+        let mut film = Film::new(4, 4, AovSet::EMPTY).unwrap();
+        for pass in 0..2 {
+            let mut tile = film.tile(1, 1, 10, 10);
+            assert_eq!((tile.width(), tile.height()), (3, 3), "clipped to the film");
+            for y in 1..4 {
+                for x in 1..4 {
+                    tile.add_sample(x, y, &FilmSample::new(Vec3::splat(pass as f32 * 2.0)));
+                }
+            }
+            film.merge_tile(&tile);
+        }
+        let p = film.pixel(3, 3).unwrap();
+        assert_eq!((p.accepted(), p.mean_radiance()), (2, [1.0; 3]));
+        assert_eq!(film.pixel(0, 0).unwrap().accepted(), 0);
+        assert_eq!(film.tile(9, 9, 2, 2).width(), 0);
+    }
+}
