@@ -1,1 +1,529 @@
 //! Lights: emissive triangles and punctual lights, and light samplers.
+//!
+//! A [`LightSet`] gathers every light of a [`Scene`] in one index space: lights
+//! `0..triangle_count()` are the emissive world triangles (an instanced emissive mesh gives one
+//! light per placed triangle), then come the scene's punctual lights in scene order.
+//!
+//! Densities follow RESTIR's notation: a light point is sampled in area measure
+//! ([`LightSet::sample_point`] / [`LightSet::pdf_area`]); seen from a receiver it is converted to
+//! solid angle ([`LightSet::sample_li`] / [`LightSet::pdf_li_solid_angle`]). Punctual lights are
+//! discrete: their single point has probability mass 1 and is flagged `is_delta`.
+
+pub mod punctual;
+pub mod sampler;
+pub mod triangle;
+
+pub use punctual::{range_window, spot_attenuation, spot_solid_angle};
+pub use sampler::{
+    LightSampler, LightSamplerKind, PowerLightSampler, SampledLight, UniformLightSampler,
+};
+pub use triangle::TriangleLight;
+
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::sampling::warp::{pdf_uniform_triangle, sample_uniform_triangle};
+use crate::scene::{PunctualKind, PunctualLight, Scene};
+
+/// Errors of the lights module seen by users.
+#[derive(Debug, thiserror::Error, Clone, PartialEq, Eq)]
+pub enum LightError {
+    /// A light sampler name that is not one of `uniform`, `power`.
+    #[error("unknown light sampler '{0}' (expected 'uniform' or 'power')")]
+    UnknownSampler(String),
+}
+
+/// Luminance of a linear Rec. 709 / sRGB colour: `0.2126 R + 0.7152 G + 0.0722 B`.
+#[inline]
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// A point on a light: what a reservoir stores to re-evaluate a light sample elsewhere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightPoint {
+    /// The light's index in its [`LightSet`].
+    pub light: u32,
+    /// Barycentrics `(b1, b2)` on a triangle light (see [`TriangleLight`]); zero for punctual
+    /// lights.
+    pub bary: Vec2,
+    /// World position; for a directional light, the unit direction toward the light (its point
+    /// at infinity).
+    pub p: Vec3,
+    /// Unit front-face normal of a triangle light; for punctual lights, the direction the light
+    /// shines along (its `direction`).
+    pub n: Vec3,
+}
+
+/// A point sampled on one light, with its density in area measure.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightPointSample {
+    /// The sampled point.
+    pub point: LightPoint,
+    /// Area-measure density of `point` given the light (1/area for triangles); for a delta
+    /// (punctual) light, the probability mass 1 of its only point.
+    pub pdf_area: f32,
+    /// True for punctual lights: `pdf_area` is a mass, not a density.
+    pub is_delta: bool,
+}
+
+/// Light arriving at a receiver `q` from a [`LightPoint`] (no visibility).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightLi {
+    /// Unit direction from `q` toward the light point.
+    pub wi: Vec3,
+    /// Distance from `q` to the point (`f32::INFINITY` for directional lights).
+    pub dist: f32,
+    /// For area lights, the emitted radiance `L_e(x → q)`; for point and spot lights,
+    /// `intensity · spot attenuation · range window / d²` (irradiance at a surface facing the
+    /// light); for directional lights, their irradiance.
+    pub li: Vec3,
+}
+
+/// A light point sampled for a receiver `q`, with its density in solid angle at `q`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightLiSample {
+    /// The sampled point.
+    pub point: LightPoint,
+    /// Unit direction from `q` toward the point.
+    pub wi: Vec3,
+    /// Distance to the point (`f32::INFINITY` for directional lights); a shadow ray tests
+    /// visibility up to it.
+    pub dist: f32,
+    /// Incident light as in [`LightLi::li`]; never all zero.
+    pub li: Vec3,
+    /// Solid-angle density at `q` given the light, `pdf_area · d² / |cos θ_x|`; for a delta
+    /// light, the probability mass 1.
+    pub pdf_solid_angle: f32,
+    /// True for punctual lights (no density; cannot be hit by BSDF sampling).
+    pub is_delta: bool,
+}
+
+/// Marks a triangle that is not an emitter in [`LightSet`]'s per-mesh tables.
+const NO_LIGHT: u32 = u32::MAX;
+
+/// Every light of a scene in one index space (see the module docs).
+#[derive(Clone, Debug, Default)]
+pub struct LightSet {
+    /// Emissive world triangles, instance by instance, in triangle order within each.
+    triangles: Vec<TriangleLight>,
+    /// The scene's punctual lights, lights `triangles.len()..`.
+    punctual: Vec<PunctualLight>,
+    /// Per instance: the first light index of its emitters (`NO_LIGHT` when it has none) and
+    /// its mesh.
+    instance_base: Vec<(u32, u32)>,
+    /// Per mesh, per triangle: rank among the mesh's emitters, or `NO_LIGHT` (empty for meshes
+    /// without emitters).
+    mesh_rank: Vec<Vec<u32>>,
+    /// Radius of the sphere bounding the scene (for directional light power).
+    scene_radius: f32,
+}
+
+/// The emitting triangles of `mesh` (materials in range and emissive, vertices in range,
+/// non-zero object-space area).
+fn emissive_triangles(scene: &Scene, mesh: &crate::scene::Mesh) -> Vec<u32> {
+    let emits: Vec<bool> = scene.materials.iter().map(|m| m.is_emissive()).collect();
+    if !emits.iter().any(|&e| e) {
+        return Vec::new();
+    }
+    (0..mesh.indices.len() as u32)
+        .into_par_iter()
+        .filter(|&t| {
+            let material = mesh.material_of_triangle.get(t as usize).copied();
+            if !material.is_some_and(|m| emits.get(m as usize).copied().unwrap_or(false)) {
+                return false;
+            }
+            object_vertices(mesh, t).is_some_and(|[a, b, c]| (b - a).cross(c - a) != Vec3::ZERO)
+        })
+        .collect()
+}
+
+/// Object-space vertices of triangle `t` of `mesh`, when its indices are in range.
+fn object_vertices(mesh: &crate::scene::Mesh, t: u32) -> Option<[Vec3; 3]> {
+    let idx = mesh.indices.get(t as usize)?;
+    Some([
+        *mesh.positions.get(idx[0] as usize)?,
+        *mesh.positions.get(idx[1] as usize)?,
+        *mesh.positions.get(idx[2] as usize)?,
+    ])
+}
+
+/// The per-vertex uvs of the set `material`'s emissive texture reads (zero when it has none or
+/// the mesh lacks the set).
+fn emission_uvs(scene: &Scene, mesh: &crate::scene::Mesh, t: u32) -> [Vec2; 3] {
+    let material = mesh
+        .material_of_triangle
+        .get(t as usize)
+        .and_then(|&m| scene.materials.get(m as usize));
+    let Some(texture) = material.and_then(|m| m.emissive_texture.as_ref()) else {
+        return [Vec2::ZERO; 3];
+    };
+    let set = if texture.tex_coord == 1 { 1 } else { 0 };
+    match (&mesh.uvs[set], mesh.indices.get(t as usize)) {
+        (Some(uvs), Some(idx)) => idx.map(|i| uvs.get(i as usize).copied().unwrap_or(Vec2::ZERO)),
+        _ => [Vec2::ZERO; 3],
+    }
+}
+
+impl LightSet {
+    /// Gathers the lights of `scene`: every emissive triangle of every instance (placed in world
+    /// space) and every punctual light.
+    ///
+    /// A triangle emits when its material's emissive factor is non-zero; triangles with zero
+    /// object-space area, out-of-range indices or materials are skipped, as are instances whose
+    /// mesh index is out of range or whose transform is singular or not finite.
+    pub fn new(scene: &Scene) -> LightSet {
+        // Per mesh: its emitters, and each triangle's rank among them.
+        let mesh_emitters: Vec<Vec<u32>> = scene
+            .meshes
+            .par_iter()
+            .map(|mesh| emissive_triangles(scene, mesh))
+            .collect();
+        let mesh_rank: Vec<Vec<u32>> = scene
+            .meshes
+            .par_iter()
+            .zip(&mesh_emitters)
+            .map(|(mesh, emitters)| {
+                if emitters.is_empty() {
+                    return Vec::new();
+                }
+                let mut rank = vec![NO_LIGHT; mesh.indices.len()];
+                for (r, &t) in emitters.iter().enumerate() {
+                    rank[t as usize] = r as u32;
+                }
+                rank
+            })
+            .collect();
+
+        // Per instance: the first light index of its emitters.
+        let usable = |inst: &crate::scene::Instance| -> Option<usize> {
+            let det = inst.world_from_object.matrix3.determinant();
+            let finite = inst.world_from_object.is_finite();
+            let m = inst.mesh as usize;
+            (finite && det != 0.0 && m < scene.meshes.len()).then_some(m)
+        };
+        let mut instance_base = Vec::with_capacity(scene.instances.len());
+        let mut total = 0usize;
+        for inst in &scene.instances {
+            match usable(inst).map(|m| mesh_emitters[m].len()) {
+                Some(n) if n > 0 => {
+                    instance_base.push((total as u32, inst.mesh));
+                    total += n;
+                }
+                _ => instance_base.push((NO_LIGHT, inst.mesh)),
+            }
+        }
+        debug_assert!(total + scene.lights.len() < NO_LIGHT as usize);
+
+        // The world triangles, instance by instance.
+        let mut triangles = Vec::with_capacity(total);
+        for (i, inst) in scene.instances.iter().enumerate() {
+            if instance_base[i].0 == NO_LIGHT {
+                continue;
+            }
+            let m = inst.mesh as usize;
+            let mesh = &scene.meshes[m];
+            let mirror = inst.world_from_object.matrix3.determinant() < 0.0;
+            triangles.par_extend(mesh_emitters[m].par_iter().map(|&t| {
+                // Emitters were checked to have vertices and a material in range.
+                let object = object_vertices(mesh, t).unwrap_or([Vec3::ZERO; 3]);
+                TriangleLight::from_object(
+                    object,
+                    &inst.world_from_object,
+                    mirror,
+                    emission_uvs(scene, mesh, t),
+                    mesh.material_of_triangle[t as usize],
+                    i as u32,
+                    t,
+                )
+            }));
+        }
+        debug_assert_eq!(triangles.len(), total);
+
+        let scene_radius = if scene
+            .lights
+            .iter()
+            .any(|l| l.kind == PunctualKind::Directional)
+        {
+            let b = scene.bounds();
+            if b.is_empty() {
+                0.0
+            } else {
+                0.5 * b.diagonal()
+            }
+        } else {
+            0.0
+        };
+
+        LightSet {
+            triangles,
+            punctual: scene.lights.clone(),
+            instance_base,
+            mesh_rank,
+            scene_radius,
+        }
+    }
+
+    /// Number of lights.
+    pub fn len(&self) -> usize {
+        self.triangles.len() + self.punctual.len()
+    }
+
+    /// True when the scene has no lights.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of triangle lights (they are lights `0..triangle_count()`).
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// All triangle lights, in light index order.
+    pub fn triangles(&self) -> &[TriangleLight] {
+        &self.triangles
+    }
+
+    /// The triangle light `light`, if it is one.
+    pub fn triangle(&self, light: u32) -> Option<&TriangleLight> {
+        self.triangles.get(light as usize)
+    }
+
+    /// The punctual light `light`, if it is one.
+    pub fn punctual(&self, light: u32) -> Option<&PunctualLight> {
+        (light as usize)
+            .checked_sub(self.triangles.len())
+            .and_then(|i| self.punctual.get(i))
+    }
+
+    /// True when `light` is a punctual (delta) light.
+    pub fn is_delta(&self, light: u32) -> bool {
+        self.punctual(light).is_some()
+    }
+
+    /// The light index of the emissive world triangle `prim` of instance `instance` (Embree's
+    /// instance and primitive ids of a hit), or `None` when that triangle does not emit. O(1).
+    pub fn light_of_hit(&self, instance: u32, prim: u32) -> Option<u32> {
+        let &(base, mesh) = self.instance_base.get(instance as usize)?;
+        if base == NO_LIGHT {
+            return None;
+        }
+        let rank = *self.mesh_rank.get(mesh as usize)?.get(prim as usize)?;
+        (rank != NO_LIGHT).then_some(base + rank)
+    }
+
+    /// Samples a point on `light` uniformly by area from `u` in [0, 1)²; for a punctual light,
+    /// its only point (mass 1, `is_delta`). `None` for an index out of range or a triangle of
+    /// zero area.
+    pub fn sample_point(&self, light: u32, u: Vec2) -> Option<LightPointSample> {
+        if let Some(tri) = self.triangle(light) {
+            if !(tri.area > 0.0) {
+                return None;
+            }
+            let b = sample_uniform_triangle(u);
+            let bary = Vec2::new(b.y, b.z);
+            return Some(LightPointSample {
+                point: LightPoint {
+                    light,
+                    bary,
+                    p: tri.position(bary),
+                    n: tri.n,
+                },
+                pdf_area: pdf_uniform_triangle(tri.area),
+                is_delta: false,
+            });
+        }
+        let punctual = self.punctual(light)?;
+        Some(LightPointSample {
+            point: punctual_point(light, punctual),
+            pdf_area: 1.0,
+            is_delta: true,
+        })
+    }
+
+    /// Density of [`Self::sample_point`] for any point of `light`: 1/area for triangles (0 for
+    /// a zero-area one), the mass 1 for punctual lights, 0 for an index out of range.
+    pub fn pdf_area(&self, light: u32) -> f32 {
+        match self.triangle(light) {
+            Some(tri) if tri.area > 0.0 => pdf_uniform_triangle(tri.area),
+            Some(_) => 0.0,
+            None => {
+                if self.is_delta(light) {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// The light point of triangle light `light` at barycentrics `bary` (for example a ray hit
+    /// found by [`Self::light_of_hit`]), or `None` when `light` is not a triangle light.
+    pub fn triangle_point(&self, light: u32, bary: Vec2) -> Option<LightPoint> {
+        let tri = self.triangle(light)?;
+        Some(LightPoint {
+            light,
+            bary,
+            p: tri.position(bary),
+            n: tri.n,
+        })
+    }
+
+    /// Emitted radiance `L_e(x → toward)` at the triangle light point `point`, toward the
+    /// direction `toward` (any length): the material's emission at the interpolated uvs, from
+    /// the front face only unless the material is double-sided. Zero for punctual lights (a
+    /// delta light has no radiance; see [`Self::li`]) and for indices out of range.
+    pub fn radiance(&self, scene: &Scene, point: &LightPoint, toward: Vec3) -> Vec3 {
+        let Some(tri) = self.triangle(point.light) else {
+            return Vec3::ZERO;
+        };
+        let Some(material) = scene.materials.get(tri.material as usize) else {
+            return Vec3::ZERO;
+        };
+        if !material.double_sided && !(tri.n.dot(toward) > 0.0) {
+            return Vec3::ZERO;
+        }
+        let uv = tri.uv_at(point.bary);
+        material.emission(&scene.textures, &[uv, uv])
+    }
+
+    /// Light arriving at the receiver `q` from `point` (unshadowed): for triangles the radiance
+    /// `L_e(x → q)`, for punctual lights the falloff-weighted intensity over d² or the
+    /// directional irradiance. `None` when `q` coincides with the point (or, for triangles,
+    /// lies in its plane) or nothing arrives (back of a one-sided emitter, outside a spot cone,
+    /// beyond a range).
+    pub fn li(&self, scene: &Scene, point: &LightPoint, q: Vec3) -> Option<LightLi> {
+        let (wi, dist, li) = if self.triangle(point.light).is_some() {
+            let to_light = point.p - q;
+            let dist2 = to_light.length_squared();
+            if !(dist2 > 0.0 && dist2.is_finite()) {
+                return None;
+            }
+            let dist = dist2.sqrt();
+            let wi = to_light / dist;
+            if point.n.dot(wi) == 0.0 {
+                return None;
+            }
+            (wi, dist, self.radiance(scene, point, -wi))
+        } else {
+            punctual::incident(self.punctual(point.light)?, q)?
+        };
+        (li.max_element() > 0.0).then_some(LightLi { wi, dist, li })
+    }
+
+    /// Samples a point on `light` as seen from the receiver `q` (see [`LightLiSample`]): for
+    /// triangles, uniformly by area and converted to solid angle at `q`; for punctual lights,
+    /// their point with mass 1.
+    ///
+    /// `None` when nothing arrives at `q` from the sampled point (see [`Self::li`]). A caller
+    /// doing RIS counts such a draw as a candidate of weight 0.
+    pub fn sample_li(&self, scene: &Scene, light: u32, q: Vec3, u: Vec2) -> Option<LightLiSample> {
+        let sample = self.sample_point(light, u)?;
+        let li = self.li(scene, &sample.point, q)?;
+        let pdf_solid_angle = if sample.is_delta {
+            sample.pdf_area
+        } else {
+            area_to_solid_angle(sample.pdf_area, &sample.point, q)
+        };
+        if !(pdf_solid_angle > 0.0 && pdf_solid_angle.is_finite()) {
+            return None;
+        }
+        Some(LightLiSample {
+            point: sample.point,
+            wi: li.wi,
+            dist: li.dist,
+            li: li.li,
+            pdf_solid_angle,
+            is_delta: sample.is_delta,
+        })
+    }
+
+    /// Solid-angle density at `q` with which [`Self::sample_li`] produces `point` of `light`
+    /// (for MIS against BSDF sampling): `pdf_area · d² / |cos θ_x|`. 0 for punctual lights
+    /// (BSDF sampling cannot find them), and +∞ when `q` lies in the triangle's plane.
+    pub fn pdf_li_solid_angle(&self, light: u32, q: Vec3, point: &LightPoint) -> f32 {
+        if self.triangle(light).is_none() {
+            return 0.0;
+        }
+        area_to_solid_angle(self.pdf_area(light), point, q)
+    }
+
+    /// Power estimate of `light` (the quantity [`PowerLightSampler`] samples by):
+    /// - triangles: area · luminance(average emission) · (2 if double-sided), the average
+    ///   emission being the factor times the mean of the emissive texture's decoded texels (a
+    ///   fair estimate when uvs cover the texture uniformly);
+    /// - point lights: luminance(I) · 4π; spot lights: luminance(I) times the falloff-weighted
+    ///   solid angle of the cone ([`spot_solid_angle`]); the range window is ignored;
+    /// - directional lights: luminance(E) · π r², r the radius of the sphere bounding the scene.
+    ///
+    /// Averages the emissive texture on every call; use [`Self::powers`] for all lights.
+    pub fn power(&self, scene: &Scene, light: u32) -> f32 {
+        if let Some(tri) = self.triangle(light) {
+            return scene.materials.get(tri.material as usize).map_or(0.0, |m| {
+                let sides = if m.double_sided { 2.0 } else { 1.0 };
+                tri.area * luminance(m.average_emission(&scene.textures)) * sides
+            });
+        }
+        self.punctual(light)
+            .map_or(0.0, |l| punctual::power(l, self.scene_radius))
+    }
+
+    /// [`Self::power`] of every light, in light index order (each material's average emission
+    /// is computed once).
+    pub fn powers(&self, scene: &Scene) -> Vec<f32> {
+        let radiance_power: Vec<f32> = scene
+            .materials
+            .par_iter()
+            .map(|m| {
+                let sides = if m.double_sided { 2.0 } else { 1.0 };
+                luminance(m.average_emission(&scene.textures)) * sides
+            })
+            .collect();
+        let mut powers: Vec<f32> = self
+            .triangles
+            .par_iter()
+            .map(|t| {
+                t.area
+                    * radiance_power
+                        .get(t.material as usize)
+                        .copied()
+                        .unwrap_or(0.0)
+            })
+            .collect();
+        powers.extend(
+            self.punctual
+                .iter()
+                .map(|l| punctual::power(l, self.scene_radius)),
+        );
+        powers
+    }
+}
+
+/// The only point of a punctual light (see [`LightPoint`] for what `p` and `n` hold).
+fn punctual_point(light: u32, punctual: &PunctualLight) -> LightPoint {
+    let p = match punctual.kind {
+        PunctualKind::Directional => -punctual.direction,
+        PunctualKind::Point | PunctualKind::Spot { .. } => punctual.position,
+    };
+    LightPoint {
+        light,
+        bary: Vec2::ZERO,
+        p,
+        n: punctual.direction,
+    }
+}
+
+/// Converts an area density at the light point `point` to solid angle at `q`:
+/// `pdf_area · d² / |cos θ_x|` (+∞ when `q` is in the point's tangent plane or on it; 0 for a zero density).
+fn area_to_solid_angle(pdf_area: f32, point: &LightPoint, q: Vec3) -> f32 {
+    if pdf_area == 0.0 {
+        return 0.0;
+    }
+    let to_light = point.p - q;
+    let dist2 = to_light.length_squared();
+    let cos_x = point.n.dot(to_light).abs() / dist2.sqrt();
+    if !(cos_x > 0.0) {
+        return f32::INFINITY;
+    }
+    pdf_area * dist2 / cos_x
+}

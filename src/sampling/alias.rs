@@ -151,7 +151,34 @@ impl AliasTable {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sampling::chi2::{chi2_test, SIGNIFICANCE};
     use crate::sampling::Rng;
+
+    #[test]
+    fn chi2_sampled_frequencies_match_pmf() {
+        // Skewed weights over several orders of magnitude, some zero; the low-count cells are
+        // pooled by the chi-square helper.
+        let mut rng = Rng::new(17, 0);
+        let weights: Vec<f32> = (0..200)
+            .map(|i| {
+                if i % 11 == 3 {
+                    0.0
+                } else {
+                    (rng.next_f32() * 6.0).exp()
+                }
+            })
+            .collect();
+        let t = AliasTable::new(&weights).unwrap();
+        let n = 1_000_000;
+        let mut observed = vec![0.0f64; weights.len()];
+        for _ in 0..n {
+            observed[t.sample(rng.next_f32()).unwrap().0] += 1.0;
+        }
+        let expected: Vec<f64> = (0..t.len()).map(|i| t.pmf(i) as f64 * n as f64).collect();
+        if let Err(message) = chi2_test(&observed, &expected).check(SIGNIFICANCE, 1) {
+            panic!("alias table frequencies vs pmf: {message}");
+        }
+    }
 
     #[test]
     fn rejects_empty_and_all_invalid() {
