@@ -630,11 +630,13 @@ impl<'a> Loader<'a> {
                     view.index()
                 )))
             }
-            Some(s) if s < elem_size => return Err(data_err(format!(
+            Some(s) if s < elem_size => {
+                return Err(data_err(format!(
                 "{}: buffer view {} has byteStride {s}, smaller than the element size {elem_size}",
                 what(),
                 view.index()
-            ))),
+            )))
+            }
             Some(s) => s,
             None => elem_size,
         };
@@ -816,6 +818,22 @@ fn parse_document(json: &[u8]) -> Res<gltf::Document> {
         }
     }
     root.extensions_required.clear();
+    // `gltf::Image::source` unwraps these.
+    for (i, image) in root.images.iter().enumerate() {
+        let ok = match (&image.buffer_view, &image.uri) {
+            (Some(_), None) => image.mime_type.is_some(),
+            (None, Some(_)) => true,
+            _ => false,
+        };
+        if !ok {
+            return Err(problem(
+                Kind::Json,
+                format!(
+                    "invalid glTF: images[{i}] needs either a uri, or a bufferView with a mimeType"
+                ),
+            ));
+        }
+    }
     let accessor_count = root.accessors.len();
     for (m, mesh) in root.meshes.iter().enumerate() {
         for (p, prim) in mesh.primitives.iter().enumerate() {
@@ -1821,8 +1839,9 @@ impl Loader<'_> {
             }
         }
         if degenerate > 0 {
+            let plural = if degenerate == 1 { "" } else { "s" };
             self.warn(format!(
-                "mesh \"{name}\": {degenerate} zero-area triangles dropped"
+                "mesh \"{name}\": {degenerate} zero-area triangle{plural} dropped"
             ));
         }
 
@@ -1879,5 +1898,416 @@ impl Loader<'_> {
                 .extend(std::iter::repeat(prim.material).take(prim.tris.len()));
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(path: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data")
+            .join(path)
+    }
+
+    /// Loads a bad fixture and checks the one-line message names the file and the problem.
+    fn expect_error(fixture: &str, phrases: &[&str]) -> LoadError {
+        let path = data(&format!("bad/{fixture}"));
+        let err = match load(&path) {
+            Ok(_) => panic!("{fixture}: expected an error, the file loaded"),
+            Err(e) => e,
+        };
+        let text = err.to_string();
+        assert!(
+            text.starts_with(&format!("{}: ", path.display())),
+            "{fixture}: expected the message to start with the file name, saw {text:?}"
+        );
+        assert!(
+            !text.contains('\n'),
+            "{fixture}: message is not one line: {text:?}"
+        );
+        for p in phrases {
+            assert!(text.contains(p), "{fixture}: expected {p:?} in {text:?}");
+        }
+        err
+    }
+
+    #[test]
+    fn truncated_glb_is_refused() {
+        let e = expect_error(
+            "truncated.glb",
+            &["truncated GLB: header says 3740 bytes, file has 2244"],
+        );
+        assert!(matches!(e, LoadError::Container { .. }), "{e:?}");
+    }
+
+    #[test]
+    fn accessor_past_its_view_is_refused() {
+        let e = expect_error(
+            "accessor_out_of_range.gltf",
+            &["accessor 0 (POSITION of mesh \"Tri\" primitive 0) reads bytes 0..1200 past the end of buffer view 0 (36 bytes)"],
+        );
+        assert!(matches!(e, LoadError::Data { .. }), "{e:?}");
+    }
+
+    #[test]
+    fn missing_texture_is_refused() {
+        let e = expect_error(
+            "missing_texture.gltf",
+            &[
+                "image 0: cannot read \"textures/missing_wood.png\"",
+                "No such file",
+            ],
+        );
+        assert!(matches!(e, LoadError::Image { .. }), "{e:?}");
+    }
+
+    #[test]
+    fn nan_vertex_is_refused() {
+        expect_error(
+            "nan_vertices.gltf",
+            &["mesh \"Tri\" primitive 0: vertex 1 has a non-finite position (NaN)"],
+        );
+    }
+
+    #[test]
+    fn zero_area_emitter_is_refused() {
+        expect_error(
+            "zero_area_emitter.gltf",
+            &["mesh \"Lamp\" primitive 0 triangle 0 is emissive and has zero area"],
+        );
+    }
+
+    /// A one-mesh glTF document with `bin` as a base64 buffer; `body` holds the rest of the
+    /// top-level JSON members (without the buffer).
+    fn doc_with_buffer(body: &str, bin: &[u8]) -> Vec<u8> {
+        let b64 = base64::engine::general_purpose::STANDARD.encode(bin);
+        format!(
+            r#"{{"asset":{{"version":"2.0"}},"buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{b64}"}}],{body}}}"#,
+            bin.len()
+        )
+        .into_bytes()
+    }
+
+    fn f32_bytes(v: &[f32]) -> Vec<u8> {
+        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    const TRI: [f32; 9] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+
+    /// A triangle mesh placed by each of `nodes` (JSON objects without the mesh member).
+    fn triangle_doc(nodes: &[&str], extra: &str) -> Vec<u8> {
+        let nodes_json: Vec<String> = nodes
+            .iter()
+            .map(|n| format!(r#"{{"mesh":0{}{n}}}"#, if n.is_empty() { "" } else { "," }))
+            .collect();
+        let roots: Vec<String> = (0..nodes.len()).map(|i| i.to_string()).collect();
+        let body = format!(
+            r#""scene":0,"scenes":[{{"nodes":[{}]}}],"nodes":[{}],
+            "meshes":[{{"name":"T","primitives":[{{"attributes":{{"POSITION":0}}}}]}}],
+            "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}}],
+            "bufferViews":[{{"buffer":0,"byteLength":36}}]{extra}"#,
+            roots.join(","),
+            nodes_json.join(",")
+        );
+        doc_with_buffer(&body, &f32_bytes(&TRI))
+    }
+
+    fn assert_affine_close(a: &Affine3A, b: &Affine3A, what: &str) {
+        let d = (Mat4::from(*a) - Mat4::from(*b)).abs();
+        let err = d.to_cols_array().iter().fold(0f32, |m, v| m.max(*v));
+        assert!(err < 1e-5, "{what}: expected {b:?}, saw {a:?}");
+    }
+
+    #[test]
+    fn scene_fixture_instances_share_one_mesh() {
+        let s = load(&data("loader/scene.gltf")).expect("fixture loads");
+        assert_eq!(s.meshes.len(), 2, "Quad and Lamp");
+        let quad: Vec<&Instance> = s.instances.iter().filter(|i| i.mesh == 0).collect();
+        assert_eq!(quad.len(), 2, "Quad is placed by nodes A and B");
+        assert_eq!((quad[0].name.as_str(), quad[1].name.as_str()), ("A", "B"));
+        // A = Root(T 0,1,0) · T(1,0,0) · R_y(90°) · S(2).
+        let q = std::f32::consts::FRAC_1_SQRT_2;
+        let a = Affine3A::from_translation(Vec3::Y)
+            * Affine3A::from_scale_rotation_translation(
+                Vec3::splat(2.0),
+                Quat::from_xyzw(0.0, q, 0.0, q),
+                Vec3::X,
+            );
+        assert_affine_close(&quad[0].world_from_object, &a, "node A");
+        let p = quad[0].world_from_object.transform_point3(Vec3::X);
+        assert!(
+            (p - Vec3::new(1.0, 1.0, -2.0)).length() < 1e-5,
+            "A maps +X to {p}"
+        );
+        let b = Affine3A::from_translation(Vec3::new(-1.0, 1.0, 0.0));
+        assert_affine_close(&quad[1].world_from_object, &b, "node B");
+
+        // Primitive 1 has no normals: unwelded with flat normals; its zero-area triangle dropped.
+        let m = &s.meshes[0];
+        assert_eq!(m.indices.len(), 3);
+        assert_eq!(m.positions.len(), 7);
+        let normals = m.normals.as_ref().expect("normals kept");
+        assert!(
+            (normals[6] - Vec3::Z).length() < 1e-6,
+            "flat normal {}",
+            normals[6]
+        );
+        assert_eq!(m.uvs[0].as_ref().map(Vec::len), Some(7), "uvs filled");
+        assert!(m.uvs[1].is_none());
+        assert_eq!(
+            m.material_of_triangle,
+            vec![0, 0, 2],
+            "default material appended"
+        );
+        assert_eq!(s.materials[2].name, "default");
+        assert!(s
+            .warnings
+            .iter()
+            .any(|w| w.contains("1 zero-area triangle dropped")));
+        assert!(s.warnings.iter().any(|w| w.contains("orthographic")));
+    }
+
+    #[test]
+    fn scene_fixture_camera_lights_materials_textures() {
+        let s = load(&data("loader/scene.gltf")).expect("fixture loads");
+        // Camera: scale 3 removed, translation kept.
+        assert_eq!(s.cameras.len(), 1);
+        let c = &s.cameras[0];
+        assert_eq!(c.name, "MainCam");
+        assert!((c.yfov - 0.7).abs() < 1e-6);
+        assert_affine_close(
+            &c.world_from_camera,
+            &Affine3A::from_translation(Vec3::new(0.0, 0.0, 5.0)),
+            "camera",
+        );
+
+        assert_eq!(s.lights.len(), 3);
+        let bulb = &s.lights[0];
+        assert_eq!(
+            (bulb.name.as_str(), bulb.kind),
+            ("Bulb", PunctualKind::Point)
+        );
+        assert!((bulb.intensity - Vec3::new(10.0, 9.0, 8.0)).length() < 1e-5);
+        assert!((bulb.position - Vec3::new(0.0, 3.0, 0.0)).length() < 1e-6);
+        assert_eq!(bulb.range, Some(20.0));
+        let spot = &s.lights[1];
+        assert_eq!(
+            spot.kind,
+            PunctualKind::Spot {
+                inner_cone_angle: 0.2,
+                outer_cone_angle: 0.6
+            }
+        );
+        assert!(
+            (spot.direction - Vec3::NEG_Y).length() < 1e-5,
+            "spot shines {}",
+            spot.direction
+        );
+        let sun = &s.lights[2];
+        assert_eq!(sun.kind, PunctualKind::Directional);
+        assert!((sun.direction - Vec3::NEG_Z).length() < 1e-6);
+        assert_eq!(sun.range, None);
+
+        let m = &s.materials[0];
+        assert_eq!(m.name, "Textured");
+        assert!(m.double_sided);
+        assert_eq!((m.metallic, m.roughness), (0.2, 0.6));
+        assert_eq!(
+            (m.specular, m.specular_color),
+            (0.5, Vec3::new(0.9, 0.8, 0.7))
+        );
+        assert!(m.specular_texture.is_some());
+        let bc = m.base_color_texture.as_ref().expect("base colour texture");
+        assert_eq!(bc.tex_coord, 1, "KHR_texture_transform texCoord overrides");
+        let expected = texture_transform_affine(Vec2::new(0.5, 0.25), 0.3, Vec2::new(2.0, 3.0));
+        assert!(
+            (bc.map(Vec2::new(0.3, 0.7)) - expected.transform_point2(Vec2::new(0.3, 0.7))).length()
+                < 1e-6
+        );
+        let nt = m.normal_texture.as_ref().expect("normal texture");
+        assert_eq!(m.normal_scale, 0.8);
+        let expected = texture_transform_affine(Vec2::ZERO, 0.5, Vec2::ONE);
+        assert!((nt.map(Vec2::X) - expected.transform_point2(Vec2::X)).length() < 1e-6);
+        let e = &s.materials[1];
+        assert!(
+            (e.emissive - Vec3::new(4.0, 2.0, 1.0)).length() < 1e-6,
+            "emissive × strength: {}",
+            e.emissive
+        );
+
+        let t = &s.textures[0];
+        assert_eq!((t.width, t.height, t.name.as_str()), (2, 2, "checker"));
+        assert!(t.nearest);
+        assert_eq!(
+            (t.wrap_s, t.wrap_t),
+            (WrapMode::ClampToEdge, WrapMode::MirroredRepeat)
+        );
+        // 16-bit PNG keeps its precision (1/65535 is not an 8-bit value).
+        let texel = t.texels[3];
+        let want = Vec4::new(1.0 / 65535.0, 32768.0 / 65535.0, 65534.0 / 65535.0, 1.0);
+        assert!(
+            (texel - want).abs().max_element() < 1e-7,
+            "expected {want}, saw {texel}"
+        );
+    }
+
+    #[test]
+    fn glb_and_gltf_with_external_bin_give_the_same_scene() {
+        let a = load(&data("loader/scene.gltf")).expect("gltf loads");
+        let b = load(&data("loader/scene.glb")).expect("glb loads");
+        let dbg = |s: &Scene| {
+            format!(
+                "{:?}{:?}{:?}{:?}{:?}{:?}{:?}",
+                s.meshes, s.instances, s.materials, s.textures, s.cameras, s.lights, s.warnings
+            )
+        };
+        assert!(dbg(&a) == dbg(&b), "the .gltf and .glb scenes differ");
+    }
+
+    #[test]
+    fn trs_and_matrix_give_the_same_transform() {
+        let r = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 3.0).normalize(), 0.7);
+        let (t, sc) = (Vec3::new(1.0, -2.0, 3.0), Vec3::new(0.5, 2.0, 1.5));
+        let m = Mat4::from_scale_rotation_translation(sc, r, t).to_cols_array();
+        let trs = format!(
+            r#""translation":[{},{},{}],"rotation":[{},{},{},{}],"scale":[{},{},{}]"#,
+            t.x, t.y, t.z, r.x, r.y, r.z, r.w, sc.x, sc.y, sc.z
+        );
+        let matrix = format!(
+            r#""matrix":[{}]"#,
+            m.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+        let s =
+            load_from_slice(&triangle_doc(&[&trs, &matrix], ""), None, "trs.gltf").expect("loads");
+        assert_eq!((s.meshes.len(), s.instances.len()), (1, 2));
+        assert_affine_close(
+            &s.instances[0].world_from_object,
+            &s.instances[1].world_from_object,
+            "TRS vs matrix",
+        );
+        assert_eq!(s.instances[0].name, "node0");
+    }
+
+    #[test]
+    fn texture_transform_follows_the_extension() {
+        // Scale first, then rotation, then offset.
+        let a = texture_transform_affine(Vec2::new(0.5, 0.25), 0.0, Vec2::new(2.0, 3.0));
+        assert!((a.transform_point2(Vec2::ONE) - Vec2::new(2.5, 3.25)).length() < 1e-6);
+        // Rotation matrix rows [[c, s], [-s, c]]: (1, 0) goes to (cos, -sin).
+        let r = texture_transform_affine(Vec2::ZERO, std::f32::consts::FRAC_PI_2, Vec2::ONE);
+        let p = r.transform_point2(Vec2::X);
+        assert!((p - Vec2::new(0.0, -1.0)).length() < 1e-6, "saw {p}");
+        let p = r.transform_point2(Vec2::Y);
+        assert!((p - Vec2::new(1.0, 0.0)).length() < 1e-6, "saw {p}");
+    }
+
+    #[test]
+    fn non_finite_and_cyclic_hierarchies_are_refused() {
+        let doc = triangle_doc(&[r#""scale":[1e39,1,1]"#], "");
+        let e = load_from_slice(&doc, None, "big.gltf")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("big.gltf: node 0") && e.contains("not finite"),
+            "{e}"
+        );
+        let doc = triangle_doc(&[r#""children":[1]"#, r#""children":[0]"#], "");
+        let e = load_from_slice(&doc, None, "cycle.gltf")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("reached twice"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_index_is_refused() {
+        let mut bin = f32_bytes(&TRI);
+        bin.extend([0u16, 1, 5, 0].iter().flat_map(|i| i.to_le_bytes()));
+        let body = r#""scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+            "meshes":[{"name":"M","primitives":[{"attributes":{"POSITION":0},"indices":1}]}],
+            "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                         {"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}],
+            "bufferViews":[{"buffer":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":8}]"#;
+        let e = load_from_slice(&doc_with_buffer(body, &bin), None, "idx.gltf")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "idx.gltf: mesh \"M\" primitive 0: index 2 is 5, but the primitive has 3 vertices"
+        );
+    }
+
+    #[test]
+    fn external_uri_without_base_dir_is_refused() {
+        let json = br#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":4,"uri":"x.bin"}]}"#;
+        let e = load_from_slice(json, None, "mem").unwrap_err();
+        assert!(matches!(e, LoadError::Io { .. }), "{e:?}");
+        assert!(e.to_string().contains("no base folder"), "{e}");
+    }
+
+    #[test]
+    fn lines_are_skipped_with_a_warning_and_strips_are_converted() {
+        let quad: [f32; 12] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0];
+        let body = r#""scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+            "meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":5},{"attributes":{"POSITION":0},"mode":1}]}],
+            "accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+            "bufferViews":[{"buffer":0,"byteLength":48}]"#;
+        let s = load_from_slice(
+            &doc_with_buffer(body, &f32_bytes(&quad)),
+            None,
+            "strip.gltf",
+        )
+        .expect("loads");
+        assert_eq!(s.meshes[0].indices, vec![[0, 1, 2], [2, 1, 3]]);
+        assert_eq!(s.meshes[0].name, "mesh0");
+        assert!(
+            s.warnings
+                .iter()
+                .any(|w| w.contains("mode LINES is not triangles")),
+            "{:?}",
+            s.warnings
+        );
+    }
+
+    #[test]
+    fn unsupported_required_extension_is_refused() {
+        let json =
+            br#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_draco_mesh_compression"]}"#;
+        let e = load_from_slice(json, None, "draco.gltf").unwrap_err();
+        assert!(matches!(e, LoadError::Unsupported { .. }), "{e:?}");
+        assert!(e.to_string().contains("KHR_draco_mesh_compression"), "{e}");
+    }
+
+    /// Every truncation and many single-bit flips of a valid GLB must load or fail cleanly,
+    /// never panic.
+    #[test]
+    fn corrupted_glbs_never_panic() {
+        let glb = std::fs::read(data("loader/scene.glb")).expect("fixture");
+        let mut variants: Vec<Vec<u8>> = (0..glb.len()).map(|n| glb[..n].to_vec()).collect();
+        for (i, bit) in (0..glb.len()).flat_map(|i| [(i, i % 8), (i, (i * 5 + 3) % 8)]) {
+            let mut v = glb.clone();
+            v[i] ^= 1 << bit;
+            variants.push(v);
+        }
+        let mut panics = Vec::new();
+        for (k, v) in variants.iter().enumerate() {
+            let r = std::panic::catch_unwind(|| {
+                let _ = load_from_slice(v, None, "fuzz.glb");
+            });
+            if r.is_err() {
+                panics.push(k);
+            }
+        }
+        assert!(
+            panics.is_empty(),
+            "expected no panics over {} variants, saw {} (first variants: {:?})",
+            variants.len(),
+            panics.len(),
+            &panics[..panics.len().min(10)]
+        );
     }
 }

@@ -1,1 +1,103 @@
-//! `restir info`: a human-readable summary of a loaded scene.
+//! `restir info`: a human-readable summary of a loaded scene (counts, bounds, problems).
+
+use std::fmt::Write as _;
+
+use super::{PunctualKind, Scene};
+
+/// Number of world triangles whose material emits (instances counted as often as placed).
+pub fn emissive_world_triangle_count(scene: &Scene) -> usize {
+    let emissive_per_mesh: Vec<usize> = scene
+        .meshes
+        .iter()
+        .map(|mesh| {
+            mesh.material_of_triangle
+                .iter()
+                .filter(|&&m| {
+                    scene
+                        .materials
+                        .get(m as usize)
+                        .is_some_and(|mat| mat.is_emissive())
+                })
+                .count()
+        })
+        .collect();
+    scene
+        .instances
+        .iter()
+        .filter_map(|i| emissive_per_mesh.get(i.mesh as usize))
+        .sum()
+}
+
+/// A multi-line report on `scene` (loaded from `label`): counts of meshes, instances, world
+/// triangles (all and emissive), punctual lights by kind, materials, textures and cameras (with
+/// their names), the world bounds, and every warning from loading ("problems: none" if there
+/// were none). Ends with a newline.
+pub fn report(scene: &Scene, label: &str) -> String {
+    let mut out = String::new();
+    let (mut point, mut spot, mut directional) = (0usize, 0usize, 0usize);
+    for light in &scene.lights {
+        match light.kind {
+            PunctualKind::Point => point += 1,
+            PunctualKind::Spot { .. } => spot += 1,
+            PunctualKind::Directional => directional += 1,
+        }
+    }
+    // Writing to a String cannot fail.
+    let _ = writeln!(out, "scene: {label}");
+    let _ = writeln!(out, "meshes: {}", scene.meshes.len());
+    let _ = writeln!(out, "instances: {}", scene.instances.len());
+    let _ = writeln!(out, "world triangles: {}", scene.world_triangle_count());
+    let _ = writeln!(
+        out,
+        "emissive world triangles: {}",
+        emissive_world_triangle_count(scene)
+    );
+    let _ = writeln!(
+        out,
+        "punctual lights: {} (point {point}, spot {spot}, directional {directional})",
+        scene.lights.len()
+    );
+    let _ = writeln!(out, "materials: {}", scene.materials.len());
+    let _ = writeln!(out, "textures: {}", scene.textures.len());
+    if scene.cameras.is_empty() {
+        let _ = writeln!(out, "cameras: 0 (a framing camera will be made)");
+    } else {
+        let names: Vec<String> = scene
+            .cameras
+            .iter()
+            .map(|c| format!("\"{}\"", c.name))
+            .collect();
+        let _ = writeln!(
+            out,
+            "cameras: {} ({})",
+            scene.cameras.len(),
+            names.join(", ")
+        );
+    }
+    let bounds = scene.bounds();
+    if bounds.is_empty() {
+        let _ = writeln!(out, "bounds: empty");
+    } else {
+        let (min, max) = (bounds.min, bounds.max);
+        let _ = writeln!(
+            out,
+            "bounds: min ({}, {}, {}) max ({}, {}, {}), diagonal {}",
+            min.x,
+            min.y,
+            min.z,
+            max.x,
+            max.y,
+            max.z,
+            bounds.diagonal()
+        );
+    }
+    if scene.warnings.is_empty() {
+        let _ = writeln!(out, "problems: none");
+    } else {
+        let _ = writeln!(out, "problems found ({}):", scene.warnings.len());
+        for w in &scene.warnings {
+            let _ = writeln!(out, "  - {w}");
+        }
+    }
+    out
+}
