@@ -16,5 +16,6 @@ pub mod lights;
 pub mod materials;
 pub mod sampling;
 pub mod scene;
+pub mod world;
 
 pub use glam;

@@ -1,1 +1,306 @@
-fn main() {}
+//! `restir`: the command-line front end. Errors print one line and exit with code 2.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use restir::film::{self, AovSet, Image};
+use restir::integrators::{self, Budget, IntegratorSettings, PathSettings, RenderSettings};
+use restir::lights::LightSamplerKind;
+use restir::scene::{self, Scene};
+use restir::world::World;
+
+/// Largest accepted image side, in pixels.
+const MAX_IMAGE_SIDE: u32 = 16384;
+
+#[derive(Parser)]
+#[command(
+    name = "restir",
+    version,
+    about = "An offline many-light renderer (Embree + ReSTIR)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a glTF scene (or the built-in default scene) to an OpenEXR file.
+    Render(RenderArgs),
+    /// Print what a glTF scene holds and every problem found in it.
+    Info {
+        /// The .gltf or .glb file.
+        scene: PathBuf,
+    },
+    /// Write a generated scene (the default room, test scenes, or a many-light scene) as glTF.
+    Generate(GenerateArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum IntegratorName {
+    /// Unidirectional path tracer with NEE and MIS (the reference).
+    Path,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The .gltf or .glb scene; the built-in default scene when absent.
+    scene: Option<PathBuf>,
+    /// Output OpenEXR file.
+    #[arg(short, long, default_value = "restir.exr")]
+    output: PathBuf,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 360)]
+    height: u32,
+    /// Samples (iterations) per pixel.
+    #[arg(long, conflicts_with = "time")]
+    spp: Option<u32>,
+    /// Render for this many seconds instead of a fixed number of samples.
+    #[arg(long)]
+    time: Option<f64>,
+    /// The integrator.
+    #[arg(long, value_enum, default_value = "path")]
+    integrator: IntegratorName,
+    /// Longest path in bounces (1 = direct lighting only) [default: 8].
+    #[arg(long)]
+    max_depth: Option<u32>,
+    /// How lights are chosen for next-event estimation: uniform or power [default: power].
+    #[arg(long)]
+    light_sampler: Option<LightSamplerKind>,
+    /// Seed of every random number; the same seed gives the same image for any --threads.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (0 = every core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Camera by name or index (default: the scene's first camera, or a framing camera).
+    #[arg(long)]
+    camera: Option<String>,
+    /// AOV layers to add to the EXR: a comma list of albedo, normal, depth.
+    #[arg(long)]
+    aov: Option<AovSet>,
+    /// Also write a tonemapped sRGB PNG preview next to the EXR.
+    #[arg(long)]
+    png: bool,
+    /// Exposure multiplier for the PNG preview.
+    #[arg(long, default_value_t = 1.0)]
+    exposure: f32,
+    /// Compare the result against this reference EXR and print RMSE and relMSE.
+    #[arg(long = "ref")]
+    reference: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// Which scene: default, cornell-box, punctual-lights, textured-emitter, many-light-room,
+    /// glossy, or many-lights (with --emissive).
+    #[arg(long, default_value = "many-lights")]
+    kind: String,
+    /// Emissive triangles for --kind many-lights.
+    #[arg(long, default_value_t = 1000)]
+    emissive: usize,
+    /// Seed for --kind many-lights.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output .gltf or .glb.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+fn load_scene(path: Option<&Path>) -> Result<Scene> {
+    match path {
+        None => Ok(scene::generate::default_scene()),
+        Some(p) => Ok(scene::load(p)?),
+    }
+}
+
+fn check_size(width: u32, height: u32) -> Result<()> {
+    for (name, v) in [("--width", width), ("--height", height)] {
+        if v == 0 || v > MAX_IMAGE_SIDE {
+            bail!("{name} {v} is out of range (1 to {MAX_IMAGE_SIDE})");
+        }
+    }
+    Ok(())
+}
+
+fn png_path(exr: &Path) -> PathBuf {
+    exr.with_extension("png")
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    check_size(args.width, args.height)?;
+    let budget = match (args.spp, args.time) {
+        (_, Some(t)) if !(t > 0.0 && t.is_finite()) => {
+            bail!("--time {t} must be a positive number of seconds")
+        }
+        (_, Some(t)) => Budget::Seconds(t),
+        (Some(0), _) => bail!("--spp must be at least 1"),
+        (Some(n), None) => Budget::Samples(n),
+        (None, None) => Budget::Samples(16),
+    };
+    if !(args.exposure >= 0.0 && args.exposure.is_finite()) {
+        bail!("--exposure {} must be a finite number >= 0", args.exposure);
+    }
+    // Read the reference first so that a bad path fails before a long render.
+    let reference = match &args.reference {
+        Some(p) => {
+            let (w, h, rgb) = film::read_exr_rgb(p)?;
+            if (w, h) != (args.width, args.height) {
+                bail!(
+                    "{}: reference is {w}x{h}, the render is {}x{}",
+                    p.display(),
+                    args.width,
+                    args.height
+                );
+            }
+            Some(Image::from_rgb(w, h, &rgb)?)
+        }
+        None => None,
+    };
+    let label = args
+        .scene
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| "built-in default scene".to_string());
+    let scene = load_scene(args.scene.as_deref())?;
+    for w in &scene.warnings {
+        eprintln!("warning: {label}: {w}");
+    }
+    let camera = scene::select_camera(&scene.cameras, args.camera.as_deref(), &scene.bounds())
+        .with_context(|| label.clone())?;
+    let integrator = match args.integrator {
+        IntegratorName::Path => {
+            let d = PathSettings::default();
+            IntegratorSettings::Path(PathSettings {
+                max_depth: args.max_depth.unwrap_or(d.max_depth),
+                light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
+                ..d
+            })
+        }
+    };
+    let world = World::new(scene).with_context(|| label.clone())?;
+    let settings = RenderSettings {
+        width: args.width,
+        height: args.height,
+        budget,
+        seed: args.seed,
+        threads: args.threads,
+        camera,
+        aovs: args.aov.unwrap_or_default(),
+        integrator,
+    };
+
+    let bar = if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% {msg} [{elapsed_precise}<{eta_precise}]",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let out = integrators::render(&world, &settings, &mut |p| {
+        if let Some(b) = &bar {
+            b.set_position((p.fraction * 1000.0) as u64);
+            b.set_message(format!("{} spp", p.iterations_done));
+        }
+        true
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    film::write_exr(&out.image, &args.output)?;
+    if args.png {
+        film::write_png(&out.image, png_path(&args.output), args.exposure)?;
+    }
+    let s = out.stats;
+    let secs = s.seconds.max(1e-9);
+    println!(
+        "{}: {}x{} {} spp in {:.2} s ({:.3} s/spp, {:.2} Msamples/s, {:.2} Mrays/s), {} NaN/Inf samples dropped, Embree {} -> {}{}",
+        label,
+        args.width,
+        args.height,
+        s.iterations,
+        s.seconds,
+        s.seconds / s.iterations.max(1) as f64,
+        s.camera_samples as f64 / secs / 1e6,
+        s.rays as f64 / secs / 1e6,
+        s.rejected_samples,
+        world.embree_version(),
+        args.output.display(),
+        if args.png {
+            format!(" (+ {})", png_path(&args.output).display())
+        } else {
+            String::new()
+        }
+    );
+    if let Some(r) = reference {
+        println!(
+            "vs {}: RMSE {:.6e}, relMSE {:.6e}",
+            args.reference
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            film::rmse(&out.image, &r)?,
+            film::rel_mse(&out.image, &r)?
+        );
+    }
+    Ok(())
+}
+
+fn generate(args: GenerateArgs) -> Result<()> {
+    use scene::generate as g;
+    let scene = match args.kind.as_str() {
+        "default" => g::default_scene(),
+        "cornell-box" => g::cornell_box(),
+        "punctual-lights" => g::punctual_lights(),
+        "textured-emitter" => g::textured_emitter(),
+        "many-light-room" => g::many_light_room(),
+        "glossy" => g::glossy(),
+        "many-lights" => {
+            if args.emissive == 0 || args.emissive > 50_000_000 {
+                bail!(
+                    "--emissive {} is out of range (1 to 50000000)",
+                    args.emissive
+                );
+            }
+            g::many_lights(args.emissive, args.seed)
+        }
+        other => bail!("unknown --kind `{other}`"),
+    };
+    scene::gltf_write::write_gltf(&scene, &args.output)?;
+    println!(
+        "{}: {} world triangles",
+        args.output.display(),
+        scene.world_triangle_count()
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(a) => render(a),
+        Command::Info { scene } => scene::load(&scene)
+            .map(|s| print!("{}", scene::info::report(&s, &scene.display().to_string())))
+            .map_err(Into::into),
+        Command::Generate(a) => generate(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,1 +1,11 @@
-//! Integrators: the reference path tracer and the render loop.
+//! Integrators and the render loop: [`path`] is the reference path tracer; [`render`] runs
+//! iterations of the chosen integrator over the film.
+
+pub mod path;
+pub mod render;
+
+pub use path::{PathSettings, PathTracer};
+pub use render::{
+    render, Budget, IntegratorSettings, Progress, RenderError, RenderOutput, RenderSettings,
+    RenderStats,
+};

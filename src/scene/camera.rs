@@ -52,9 +52,74 @@ impl Camera {
     }
 }
 
+/// Errors choosing a camera.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    /// `--camera` named no camera of the scene.
+    #[error("no camera `{wanted}` in the scene (cameras: {available})")]
+    NotFound {
+        /// The name or index asked for.
+        wanted: String,
+        /// The cameras the scene has, or "none".
+        available: String,
+    },
+}
+
+/// The camera named `wanted` (a name, or an index into `cameras`); with no name, the first
+/// camera, or a framing camera of `bounds` when there is none.
+pub fn select_camera(
+    cameras: &[Camera],
+    wanted: Option<&str>,
+    bounds: &Bounds,
+) -> Result<Camera, CameraError> {
+    let Some(wanted) = wanted else {
+        return Ok(cameras
+            .first()
+            .cloned()
+            .unwrap_or_else(|| Camera::framing(bounds)));
+    };
+    if let Some(c) = cameras.iter().find(|c| c.name == wanted) {
+        return Ok(c.clone());
+    }
+    if let Some(c) = wanted.parse::<usize>().ok().and_then(|i| cameras.get(i)) {
+        return Ok(c.clone());
+    }
+    let available = if cameras.is_empty() {
+        "none".to_string()
+    } else {
+        cameras
+            .iter()
+            .enumerate()
+            .map(|(i, c)| format!("{i}: {}", c.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    Err(CameraError::NotFound {
+        wanted: wanted.to_string(),
+        available,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn select_by_name_index_or_default() {
+        let mk = |n: &str| Camera {
+            name: n.into(),
+            world_from_camera: Affine3A::IDENTITY,
+            yfov: 1.0,
+        };
+        let cams = vec![mk("a"), mk("b")];
+        let b = Bounds::EMPTY;
+        assert_eq!(select_camera(&cams, Some("b"), &b).unwrap().name, "b");
+        assert_eq!(select_camera(&cams, Some("1"), &b).unwrap().name, "b");
+        assert_eq!(select_camera(&cams, None, &b).unwrap().name, "a");
+        assert_eq!(select_camera(&[], None, &b).unwrap().name, "framing");
+        let e = select_camera(&cams, Some("c"), &b).unwrap_err().to_string();
+        assert!(e.contains("`c`") && e.contains("0: a, 1: b"), "{e}");
+    }
 
     #[test]
     fn centre_ray_looks_down_minus_z() {

@@ -1,0 +1,212 @@
+//! The render loop: iterations over the whole image until the budget (samples per pixel or
+//! seconds) is spent, on a rayon pool of the requested size.
+//!
+//! Determinism: every pixel's random numbers come from `Rng::for_key(seed, [pixel, iteration])`
+//! and each pixel is accumulated by one task in iteration order, so an image depends on the seed
+//! and the number of iterations, never on the thread count.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use glam::Vec2;
+use rayon::prelude::*;
+
+use super::path::{PathSettings, PathTracer};
+use crate::embree::Ray;
+use crate::film::{AovSet, Film, FilmError, Image};
+use crate::sampling::Rng;
+use crate::scene::Camera;
+use crate::world::World;
+
+/// Which integrator renders, with its settings.
+#[derive(Clone, Debug, PartialEq)]
+pub enum IntegratorSettings {
+    /// The reference path tracer.
+    Path(PathSettings),
+}
+
+impl Default for IntegratorSettings {
+    fn default() -> Self {
+        IntegratorSettings::Path(PathSettings::default())
+    }
+}
+
+/// When to stop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Budget {
+    /// This many iterations (samples per pixel for the path tracer).
+    Samples(u32),
+    /// Iterate until this many seconds have passed (at least one iteration).
+    Seconds(f64),
+}
+
+/// Everything a render needs besides the world.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Samples or time.
+    pub budget: Budget,
+    /// Seed of every random number of the render.
+    pub seed: u64,
+    /// Worker threads; 0 uses every core.
+    pub threads: usize,
+    /// The camera.
+    pub camera: Camera,
+    /// AOV layers to record beside the colour.
+    pub aovs: AovSet,
+    /// The integrator.
+    pub integrator: IntegratorSettings,
+}
+
+/// Counters of a finished render.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RenderStats {
+    /// Iterations completed (samples per pixel).
+    pub iterations: u32,
+    /// Camera samples taken (iterations × pixels).
+    pub camera_samples: u64,
+    /// Rays traced, closest-hit and shadow.
+    pub rays: u64,
+    /// Samples dropped because they were NaN or infinite.
+    pub rejected_samples: u64,
+    /// Wall-clock seconds spent iterating.
+    pub seconds: f64,
+    /// True when the progress callback asked to stop early.
+    pub cancelled: bool,
+}
+
+/// Where a render is, for progress reporting.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Iterations done so far.
+    pub iterations_done: u32,
+    /// Fraction of the budget spent, in [0, 1].
+    pub fraction: f64,
+    /// Seconds since the render began.
+    pub elapsed: f64,
+}
+
+/// Errors of [`render`].
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// The image size is not usable.
+    #[error("{0}")]
+    Film(#[from] FilmError),
+    /// The thread pool could not be created.
+    #[error("cannot start {threads} render threads: {message}")]
+    Threads {
+        /// Requested threads.
+        threads: usize,
+        /// The reason.
+        message: String,
+    },
+    /// A budget of zero samples or a non-positive time.
+    #[error("invalid budget: {0}")]
+    Budget(String),
+}
+
+/// A finished render: the image (colour and AOVs) and its counters.
+pub struct RenderOutput {
+    /// The image.
+    pub image: Image,
+    /// Counters.
+    pub stats: RenderStats,
+}
+
+/// One iteration of an integrator over the whole film; returns the rays it traced.
+trait Iterate: Sync {
+    fn iterate(&self, settings: &RenderSettings, iteration: u32, film: &mut Film) -> u64;
+}
+
+/// Film position of a jittered sample in pixel (x, y) and the camera ray through it.
+pub fn camera_ray(camera: &Camera, x: u32, y: u32, width: u32, height: u32, rng: &mut Rng) -> Ray {
+    let film = Vec2::new(x as f32, y as f32) + rng.next_vec2();
+    let (origin, dir) = camera.generate_ray(film, width, height);
+    Ray::new(origin, dir, f32::INFINITY)
+}
+
+/// The random stream of pixel (x, y) in `iteration` (stream 0 of that pixel).
+pub fn pixel_rng(seed: u64, width: u32, x: u32, y: u32, iteration: u32) -> Rng {
+    let pixel = y as u64 * width as u64 + x as u64;
+    Rng::for_key(seed, &[pixel, iteration as u64])
+}
+
+impl Iterate for PathTracer<'_> {
+    fn iterate(&self, s: &RenderSettings, iteration: u32, film: &mut Film) -> u64 {
+        let rays = AtomicU64::new(0);
+        film.rows_mut().for_each(|mut row| {
+            let y = row.y();
+            let mut row_rays = 0;
+            for x in 0..row.width() {
+                let mut rng = pixel_rng(s.seed, s.width, x, y, iteration);
+                let ray = camera_ray(&s.camera, x, y, s.width, s.height, &mut rng);
+                let r = self.li(ray, &mut rng);
+                row_rays += r.rays;
+                row.add_sample(x, &r.sample);
+            }
+            rays.fetch_add(row_rays, Ordering::Relaxed);
+        });
+        rays.into_inner()
+    }
+}
+
+/// Renders `world` as `settings` say. `progress` is called after every iteration and may
+/// return `false` to stop early (the image then holds the iterations done so far).
+pub fn render(
+    world: &World,
+    settings: &RenderSettings,
+    progress: &mut dyn FnMut(&Progress) -> bool,
+) -> Result<RenderOutput, RenderError> {
+    match settings.budget {
+        Budget::Samples(0) => return Err(RenderError::Budget("0 samples per pixel".into())),
+        Budget::Seconds(t) if !(t > 0.0 && t.is_finite()) => {
+            return Err(RenderError::Budget(format!("{t} seconds")))
+        }
+        _ => {}
+    }
+    let mut film = Film::new(settings.width, settings.height, settings.aovs)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads)
+        .build()
+        .map_err(|e| RenderError::Threads {
+            threads: settings.threads,
+            message: e.to_string(),
+        })?;
+    let integrator: Box<dyn Iterate> = match &settings.integrator {
+        IntegratorSettings::Path(p) => Box::new(PathTracer::new(world, p.clone())),
+    };
+    let start = Instant::now();
+    let mut stats = RenderStats::default();
+    loop {
+        let rays = pool.install(|| integrator.iterate(settings, stats.iterations, &mut film));
+        stats.rays += rays;
+        stats.iterations += 1;
+        let elapsed = start.elapsed().as_secs_f64();
+        let (fraction, done) = match settings.budget {
+            Budget::Samples(n) => (stats.iterations as f64 / n as f64, stats.iterations >= n),
+            Budget::Seconds(t) => ((elapsed / t).min(1.0), elapsed >= t),
+        };
+        let keep_going = progress(&Progress {
+            iterations_done: stats.iterations,
+            fraction,
+            elapsed,
+        });
+        if done {
+            break;
+        }
+        if !keep_going {
+            stats.cancelled = true;
+            break;
+        }
+    }
+    stats.seconds = start.elapsed().as_secs_f64();
+    stats.camera_samples = stats.iterations as u64 * settings.width as u64 * settings.height as u64;
+    stats.rejected_samples = film.rejected_samples();
+    Ok(RenderOutput {
+        image: film.image(),
+        stats,
+    })
+}
