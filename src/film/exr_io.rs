@@ -56,7 +56,8 @@ pub fn write_exr(image: &Image, path: impl AsRef<Path>) -> Result<(), FilmError>
 ///
 /// Accepts f16, f32 or u32 samples, scanline or tiled files, every compression the `exr` crate
 /// decodes, and multi-part files (the first part with all of `R`, `G`, `B` is used; other
-/// channels are ignored). Mip-mapped files give their full-resolution level. Deep data and
+/// channels are ignored). The data window is read as the image (its offset is ignored);
+/// mip-mapped files give their full-resolution level. Deep data and
 /// subsampled RGB channels are errors. Errors name the file.
 pub fn read_exr_rgb(path: impl AsRef<Path>) -> Result<(u32, u32, Vec<[f32; 3]>), FilmError> {
     let path = path.as_ref();
