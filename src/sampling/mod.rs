@@ -2,6 +2,10 @@
 //! discrete distributions.
 
 pub mod alias;
+#[cfg(test)]
+pub(crate) mod chi2;
+pub mod reservoir;
 pub mod rng;
+pub mod warp;
 
 pub use rng::Rng;
