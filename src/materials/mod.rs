@@ -3,9 +3,11 @@
 
 pub mod texture;
 
-pub use texture::{Texture, TextureRef, WrapMode};
+pub use texture::{
+    srgb_to_linear, srgb_to_linear_vec3, Texture, TextureError, TextureRef, WrapMode,
+};
 
-use glam::{Vec3, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 
 /// A glTF metallic-roughness material. Factors are linear; each texture multiplies its factor.
 #[derive(Clone, Debug)]
@@ -69,5 +71,110 @@ impl Material {
     /// True when the material emits anywhere (factor non-zero).
     pub fn is_emissive(&self) -> bool {
         self.emissive.max_element() > 0.0
+    }
+
+    /// Emitted radiance at a hit with texture coordinates `uvs`: the emissive factor times the
+    /// sRGB-decoded RGB of the emissive texture (the factor alone without a texture, or when the
+    /// texture index is not in `textures`).
+    pub fn emission(&self, textures: &[Texture], uvs: &[Vec2; 2]) -> Vec3 {
+        if !self.is_emissive() {
+            return Vec3::ZERO;
+        }
+        match self
+            .emissive_texture
+            .as_ref()
+            .and_then(|t| t.evaluate(textures, uvs))
+        {
+            Some(texel) => self.emissive * srgb_to_linear_vec3(texel.truncate()),
+            None => self.emissive,
+        }
+    }
+
+    /// Mean emitted radiance over the emissive texture (factor × mean of the decoded texels),
+    /// for light power estimates. Texture transforms and wrapping are not considered: this is the
+    /// image's mean, which equals the mean over a surface whose uvs cover the image uniformly.
+    pub fn average_emission(&self, textures: &[Texture]) -> Vec3 {
+        if !self.is_emissive() {
+            return Vec3::ZERO;
+        }
+        match self
+            .emissive_texture
+            .as_ref()
+            .and_then(|t| t.resolve(textures))
+        {
+            Some(texture) => self.emissive * texture.average_srgb_decoded(),
+            None => self.emissive,
+        }
+    }
+
+    /// A per-channel upper bound of [`Material::emission`] anywhere on the surface (factor ×
+    /// the largest decoded texel).
+    pub fn max_emission(&self, textures: &[Texture]) -> Vec3 {
+        if !self.is_emissive() {
+            return Vec3::ZERO;
+        }
+        match self
+            .emissive_texture
+            .as_ref()
+            .and_then(|t| t.resolve(textures))
+        {
+            Some(texture) => self.emissive * texture.max_srgb_decoded(),
+            None => self.emissive,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn emissive_material(texture: Option<u32>) -> Material {
+        Material {
+            emissive: Vec3::new(2.0, 4.0, 8.0),
+            emissive_texture: texture.map(TextureRef::new),
+            ..Material::default()
+        }
+    }
+
+    #[test]
+    fn emission_is_factor_times_decoded_texture() {
+        let textures = vec![Texture::new(
+            "e",
+            2,
+            1,
+            vec![Vec4::new(0.5, 1.0, 0.0, 1.0), Vec4::new(1.0, 0.0, 0.5, 1.0)],
+        )
+        .unwrap()];
+        let uvs = [Vec2::new(0.25, 0.5), Vec2::ZERO];
+        let m = emissive_material(Some(0));
+        let got = m.emission(&textures, &uvs);
+        let want = Vec3::new(2.0 * srgb_to_linear(0.5), 4.0, 0.0);
+        assert!(
+            (got - want).abs().max_element() < 1e-5,
+            "expected {want}, got {got}"
+        );
+
+        let plain = emissive_material(None);
+        assert_eq!(plain.emission(&textures, &uvs), plain.emissive);
+        assert_eq!(Material::default().emission(&textures, &uvs), Vec3::ZERO);
+
+        let avg = m.average_emission(&textures);
+        let d = srgb_to_linear(0.5);
+        let want = Vec3::new(2.0 * 0.5 * (d + 1.0), 4.0 * 0.5, 8.0 * 0.5 * d);
+        assert!(
+            (avg - want).abs().max_element() < 1e-5,
+            "expected {want}, got {avg}"
+        );
+        let max = m.max_emission(&textures);
+        let want = Vec3::new(2.0, 4.0, 8.0 * d);
+        assert!(
+            (max - want).abs().max_element() < 1e-5,
+            "expected {want}, got {max}"
+        );
+        // A dangling texture index falls back to the factor.
+        assert_eq!(
+            emissive_material(Some(3)).emission(&textures, &uvs),
+            plain.emissive
+        );
     }
 }
