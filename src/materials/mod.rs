@@ -1,13 +1,48 @@
 //! Materials: the glTF 2.0 metallic-roughness model (with KHR_materials_specular and
 //! KHR_materials_emissive_strength) and its textures.
 
+pub mod bsdf;
 pub mod texture;
+
+pub use bsdf::{Bsdf, BsdfSample};
 
 pub use texture::{
     srgb_to_linear, srgb_to_linear_vec3, Texture, TextureError, TextureRef, WrapMode,
 };
 
 use glam::{Vec2, Vec3, Vec4};
+
+/// The material's parameters at one surface point, textures applied: what [`Bsdf::new`] takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceParams {
+    /// Linear base colour (diffuse albedo of the dielectric, F0 of the metal), in [0, 1].
+    pub base_color: Vec3,
+    /// Opacity: glTF base colour alpha (kept for alpha modes; not yet used in shading).
+    pub opacity: f32,
+    /// Metalness in [0, 1].
+    pub metallic: f32,
+    /// Perceptual roughness in [0, 1] (GGX alpha = roughness²).
+    pub roughness: f32,
+    /// KHR_materials_specular strength of the dielectric specular layer, in [0, 1].
+    pub specular: f32,
+    /// KHR_materials_specular colour of the dielectric F0 (linear, may exceed 1).
+    pub specular_color: Vec3,
+}
+
+impl Default for SurfaceParams {
+    /// White, dielectric, rough, default specular (the parameters of a plain glTF material
+    /// with metallic 0).
+    fn default() -> Self {
+        SurfaceParams {
+            base_color: Vec3::ONE,
+            opacity: 1.0,
+            metallic: 0.0,
+            roughness: 1.0,
+            specular: 1.0,
+            specular_color: Vec3::ONE,
+        }
+    }
+}
 
 /// A glTF metallic-roughness material. Factors are linear; each texture multiplies its factor.
 #[derive(Clone, Debug)]
@@ -71,6 +106,87 @@ impl Material {
     /// True when the material emits anywhere (factor non-zero).
     pub fn is_emissive(&self) -> bool {
         self.emissive.max_element() > 0.0
+    }
+
+    /// The material at a hit with texture coordinates `uvs`: factors times textures
+    /// (`baseColorTexture` sRGB-decoded RGB and linear A; `metallicRoughnessTexture` G
+    /// roughness and B metallic; `specularTexture` A; `specularColorTexture` sRGB-decoded RGB),
+    /// clamped into each parameter's range. A texture index not in `textures` is ignored.
+    pub fn resolve(&self, textures: &[Texture], uvs: &[Vec2; 2]) -> SurfaceParams {
+        let lookup = |r: &Option<TextureRef>| r.as_ref().and_then(|r| r.evaluate(textures, uvs));
+        let mut base_color = self.base_color.truncate();
+        let mut opacity = self.base_color.w;
+        if let Some(t) = lookup(&self.base_color_texture) {
+            base_color *= srgb_to_linear_vec3(t.truncate());
+            opacity *= t.w;
+        }
+        let (mut metallic, mut roughness) = (self.metallic, self.roughness);
+        if let Some(t) = lookup(&self.metallic_roughness_texture) {
+            roughness *= t.y;
+            metallic *= t.z;
+        }
+        let mut specular = self.specular;
+        if let Some(t) = lookup(&self.specular_texture) {
+            specular *= t.w;
+        }
+        let mut specular_color = self.specular_color;
+        if let Some(t) = lookup(&self.specular_color_texture) {
+            specular_color *= srgb_to_linear_vec3(t.truncate());
+        }
+        // `max` before `min` maps NaN to the lower bound.
+        let unit = |x: f32| x.max(0.0).min(1.0);
+        SurfaceParams {
+            base_color: base_color.max(Vec3::ZERO).min(Vec3::ONE),
+            opacity: unit(opacity),
+            metallic: unit(metallic),
+            roughness: unit(roughness),
+            specular: unit(specular),
+            specular_color: specular_color.max(Vec3::ZERO),
+        }
+    }
+
+    /// The shading normal after normal mapping: the tangent-space normal texture (RGB mapped to
+    /// `2c − 1`, x and y scaled by `normal_scale`) in the frame of the unit normal `n` and the
+    /// tangent `tangent` (xyz, w = bitangent sign: B = w · n × T). The tangent is
+    /// re-orthogonalised against `n`; without a usable tangent an arbitrary one is chosen.
+    /// Returns `n` unchanged when there is no normal texture or the result degenerates.
+    pub fn perturb_normal(
+        &self,
+        textures: &[Texture],
+        uvs: &[Vec2; 2],
+        n: Vec3,
+        tangent: Vec4,
+    ) -> Vec3 {
+        let Some(texel) = self
+            .normal_texture
+            .as_ref()
+            .and_then(|r| r.evaluate(textures, uvs))
+        else {
+            return n;
+        };
+        let local = 2.0 * texel.truncate() - Vec3::ONE;
+        let local = Vec3::new(
+            local.x * self.normal_scale,
+            local.y * self.normal_scale,
+            local.z,
+        );
+        let t = tangent.truncate();
+        let t = t - n * n.dot(t);
+        let (t, b) = match t.try_normalize() {
+            Some(t) => {
+                let sign = if tangent.w < 0.0 { -1.0 } else { 1.0 };
+                (t, sign * n.cross(t))
+            }
+            None => {
+                let f = crate::sampling::warp::Frame::from_normal(n);
+                (f.x, f.y)
+            }
+        };
+        let mapped = t * local.x + b * local.y + n * local.z;
+        match mapped.try_normalize() {
+            Some(m) if m.is_finite() => m,
+            _ => n,
+        }
     }
 
     /// Emitted radiance at a hit with texture coordinates `uvs`: the emissive factor times the
