@@ -8,6 +8,7 @@ pub mod camera;
 pub mod gltf;
 pub mod info;
 pub mod generate;
+pub mod gltf_write;
 
 pub use camera::Camera;
 pub use self::gltf::{load, load_from_slice, LoadError};
