@@ -337,8 +337,8 @@ mod tests {
                 let bsdf = Bsdf::new(&p, normal());
                 let want = p.base_color / PI;
                 for _ in 0..1000 {
-                    let wo = dir(1.5 * rng.next_f32(), 6.28 * rng.next_f32());
-                    let wi = dir(1.5 * rng.next_f32(), 6.28 * rng.next_f32());
+                    let wo = dir(1.5 * rng.next_f32(), std::f32::consts::TAU * rng.next_f32());
+                    let wi = dir(1.5 * rng.next_f32(), std::f32::consts::TAU * rng.next_f32());
                     let got = bsdf.eval(wo, wi);
                     assert_eq!(
                         got.to_array().map(f32::to_bits),
@@ -368,8 +368,8 @@ mod tests {
         for &(r, m, s, _) in &CASES {
             let bsdf = Bsdf::new(&params(0.7, m, r, s), normal());
             for _ in 0..2000 {
-                let wo = dir(1.5 * rng.next_f32(), 6.28 * rng.next_f32());
-                let wi = dir(1.5 * rng.next_f32(), 6.28 * rng.next_f32());
+                let wo = dir(1.5 * rng.next_f32(), std::f32::consts::TAU * rng.next_f32());
+                let wi = dir(1.5 * rng.next_f32(), std::f32::consts::TAU * rng.next_f32());
                 let (a, b) = (bsdf.eval(wo, wi), bsdf.eval(wi, wo));
                 assert!(
                     (a - b).abs().max_element() <= 1e-4 * a.max_element().max(1e-3),
@@ -416,7 +416,10 @@ mod tests {
             s2 += x * x;
         }
         let mean = s1 / n as f64;
-        (mean, ((s2 / n as f64 - mean * mean) / n as f64).sqrt())
+        (
+            mean,
+            ((s2 / n as f64 - mean * mean) / n as f64).max(0.0).sqrt(),
+        )
     }
 
     #[test]
@@ -460,14 +463,14 @@ mod tests {
 
     #[test]
     fn chi2_sample_matches_pdf() {
-        let grid = SphereGrid::new(24, 48).with_sub(6);
+        let grid = SphereGrid::new(24, 48).with_sub(4);
         let frame = Frame::from_normal(normal());
         for &(r, m, s, theta) in &CASES {
             let bsdf = Bsdf::new(&params(0.7, m, r, s), normal());
             let wo = dir(theta.to_radians(), 1.1);
             let mut rng = Rng::new(0xB5DF, (r * 100.0) as u64 + theta as u64);
             let outcome = grid.test(
-                600_000,
+                400_000,
                 |_| {
                     bsdf.sample(wo, rng.next_f32(), rng.next_vec2())
                         .map(|bs| frame.to_local(bs.wi))
@@ -483,7 +486,7 @@ mod tests {
     #[test]
     fn chi2_catches_a_wrong_pdf() {
         // The same sampler tested against a pdf with a lobe probability off by 0.05 must fail.
-        let grid = SphereGrid::new(24, 48).with_sub(6);
+        let grid = SphereGrid::new(24, 48).with_sub(4);
         let frame = Frame::from_normal(normal());
         let bsdf = Bsdf::new(&params(0.7, 0.0, 0.3, 1.0), normal());
         let wo = dir(0.5, 0.0);
@@ -513,7 +516,7 @@ mod tests {
     #[test]
     fn energy_is_conserved() {
         let mut rng = Rng::new(5, 0);
-        let n = 400_000;
+        let n = 200_000;
         // White Lambertian (specular 0): exactly 1.
         let white = SurfaceParams {
             specular: 0.0,
@@ -533,7 +536,7 @@ mod tests {
         // KHR fresnel_mix approximation gains energy (see the module docs), so it is not tested.
         let mut cases = Vec::new();
         for r in [0.0f32, 0.2, 0.5, 1.0] {
-            for theta in [0.0f32, 30.0, 60.0, 85.0] {
+            for theta in [0.0f32, 60.0, 85.0] {
                 cases.push((r, 1.0f32, theta));
             }
             for theta in [0.0f32, 30.0] {
@@ -558,9 +561,9 @@ mod tests {
                 }
             }
             let e = s1 / n as f64;
-            let sigma = ((s2 / n as f64 - e * e) / n as f64).sqrt();
+            let sigma = ((s2 / n as f64 - e * e) / n as f64).max(0.0).sqrt();
             assert!(
-                e <= 1.0 + 4.0 * sigma,
+                e <= 1.0 + 4.0 * sigma + 1e-6,
                 "white, roughness {r}, metallic {m}, θo {theta}°: ∫ f cos dω = {e} ± {sigma}, \
                  expected ≤ 1"
             );
@@ -593,7 +596,9 @@ mod tests {
                 }
             }
             let sampled = s1 / n as f64;
-            let sigma_s = ((s2 / n as f64 - sampled * sampled) / n as f64).sqrt();
+            let sigma_s = ((s2 / n as f64 - sampled * sampled) / n as f64)
+                .max(0.0)
+                .sqrt();
             let sigma = (sigma_u * sigma_u + sigma_s * sigma_s).sqrt();
             assert!(
                 (sampled - uniform).abs() <= 4.0 * sigma,

@@ -133,8 +133,8 @@ impl Material {
         if let Some(t) = lookup(&self.specular_color_texture) {
             specular_color *= srgb_to_linear_vec3(t.truncate());
         }
-        // `max` before `min` maps NaN to the lower bound.
-        let unit = |x: f32| x.max(0.0).min(1.0);
+        // NaN (from a malformed file) maps to 0.
+        let unit = |x: f32| if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
         SurfaceParams {
             base_color: base_color.max(Vec3::ZERO).min(Vec3::ONE),
             opacity: unit(opacity),

@@ -242,7 +242,7 @@ mod tests {
             sum2 += x * x;
         }
         let mean = sum / n as f64;
-        let sigma = ((sum2 / n as f64 - mean * mean) / n as f64).sqrt();
+        let sigma = ((sum2 / n as f64 - mean * mean) / n as f64).max(0.0).sqrt();
         assert!(
             (mean - expected).abs() <= 5.0 * sigma + 1e-9,
             "{what}: ∫ pdf dω expected {expected}, Monte Carlo gave {mean} ± {sigma}"
