@@ -1,0 +1,124 @@
+//! Stage 2, initial candidates (Bitterli 2020, Alg. 3; RIS eq. (1) of RESTIR.md): `candidates`
+//! light samples from the light sampler (O(1) alias table, independent of the light count) and
+//! [`LightSet::sample_point`](crate::lights::LightSet::sample_point), optionally
+//! `bsdf_candidates` BSDF-sampled directions that hit an emitter, streamed through one reservoir.
+//!
+//! Source densities are in the mixed area/counting measure of [`super::domain`]:
+//! `p_light(x) = pmf · pdf_area` (a mass `pmf` for punctual lights) and, for BSDF sampling,
+//! `p_bsdf(x) = pdf_solid_angle · |cos θ_x| / d²` (0 for punctual lights, which BSDF sampling
+//! cannot hit). Both strategies are combined with the balance heuristic in that common measure,
+//! `w = p̂(x) / (M_l p_light(x) + M_b p_bsdf(x))`, which for M_b = 0 is the plain RIS weight
+//! `(1/M) p̂ / p_src`.
+//!
+//! A BSDF candidate is found by tracing a ray, so it is visible by construction, and the MIS
+//! weights above sum to one only at light points that are visible from q: with BSDF candidates
+//! the reservoir is an estimator for the visibility-filtered target, which is why they imply
+//! the visibility test of [`super::visibility`].
+
+use glam::Vec2;
+
+use crate::embree::Ray;
+use crate::lights::{LightPoint, LightSampler};
+use crate::materials::Bsdf;
+use crate::sampling::Rng;
+use crate::world::{offset_origin, World};
+
+use super::domain::Domain;
+use super::PixelReservoir;
+
+/// The initial reservoir of one domain; returns it and the rays traced (BSDF candidates).
+pub(crate) fn initial_reservoir(
+    world: &World,
+    sampler: &dyn LightSampler,
+    domain: &Domain,
+    light_candidates: u32,
+    bsdf_candidates: u32,
+    rng: &mut Rng,
+) -> (PixelReservoir, u64) {
+    let lights = &world.lights;
+    let m_l = light_candidates as f32;
+    let m_b = bsdf_candidates as f32;
+    let mut out = PixelReservoir::default();
+    let r = &mut out.reservoir;
+    let mut target_y = 0.0f32;
+    let mut rays = 0u64;
+    for _ in 0..light_candidates {
+        let u_light = rng.next_f32();
+        let u_point = rng.next_vec2();
+        let u_select = rng.next_f32();
+        let Some(chosen) = sampler.sample(u_light) else {
+            r.m += 1.0;
+            continue;
+        };
+        let Some(s) = lights.sample_point(chosen.light, u_point) else {
+            r.m += 1.0;
+            continue;
+        };
+        // p_src in the point's own measure: pmf · pdf_area (area) or pmf · 1 (mass).
+        let p_light = chosen.pmf * s.pdf_area;
+        let (p_hat, p_bsdf) = match domain.contribution(world, &s.point) {
+            Some(c) => {
+                let p_bsdf = if bsdf_candidates > 0 {
+                    domain.pdf_bsdf_area(world, &s.point, &c)
+                } else {
+                    0.0
+                };
+                (super::domain::target_of(c.f), p_bsdf)
+            }
+            None => (0.0, 0.0),
+        };
+        let w = p_hat / (m_l * p_light + m_b * p_bsdf);
+        if r.update(s.point, w, u_select) {
+            target_y = p_hat;
+        }
+    }
+    if bsdf_candidates > 0 {
+        let bsdf = &domain.bsdf;
+        for _ in 0..bsdf_candidates {
+            let u_lobe = rng.next_f32();
+            let u = rng.next_vec2();
+            let u_select = rng.next_f32();
+            let Some(point) = bsdf_candidate(world, bsdf, domain, u_lobe, u, &mut rays) else {
+                r.m += 1.0;
+                continue;
+            };
+            let Some(c) = domain.contribution(world, &point) else {
+                r.m += 1.0;
+                continue;
+            };
+            let p_hat = super::domain::target_of(c.f);
+            let p_light = sampler.pmf(point.light) * lights.pdf_area(point.light);
+            let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
+            let w = p_hat / (m_l * p_light + m_b * p_bsdf);
+            if r.update(point, w, u_select) {
+                target_y = p_hat;
+            }
+        }
+    }
+    r.finalize(target_y);
+    (out, rays)
+}
+
+/// Samples the BSDF and traces the direction; the emitter point it hits, if any.
+fn bsdf_candidate(
+    world: &World,
+    bsdf: &Bsdf,
+    domain: &Domain,
+    u_lobe: f32,
+    u: Vec2,
+    rays: &mut u64,
+) -> Option<LightPoint> {
+    let bs = bsdf.sample(domain.wo, u_lobe, u)?;
+    if !(bs.wi.dot(domain.ng) > 0.0 && bs.pdf_solid_angle > 0.0) {
+        return None;
+    }
+    *rays += 1;
+    let ray = Ray::new(
+        offset_origin(domain.p, domain.ng, bs.wi),
+        bs.wi,
+        f32::INFINITY,
+    );
+    let hit = world.intersect(&ray)?;
+    let light = world.lights.light_of_hit(hit.instance, hit.prim)?;
+    world.lights.triangle_point(light, Vec2::new(hit.u, hit.v))
+}

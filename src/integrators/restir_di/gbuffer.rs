@@ -1,0 +1,110 @@
+//! Stage 1, the G-buffer: one jittered primary ray per pixel (`camera_ray` with the pixel's
+//! `pixel_rng` stream, as the path tracer), its first hit, the emission seen directly by the
+//! camera (added as the path tracer does at depth 0) and the first-hit AOVs.
+
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::integrators::render::{camera_ray, pixel_rng};
+use crate::scene::Camera;
+use crate::world::World;
+
+/// What reuse needs to know about one pixel's primary hit (its shading domain).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GBufferTexel {
+    /// Whether the camera ray hit anything (all other fields are zero otherwise).
+    pub hit: bool,
+    /// World-space hit position.
+    pub p: Vec3,
+    /// Geometric normal, flipped to the viewer's side.
+    pub ng: Vec3,
+    /// Shading normal, flipped to the viewer's side.
+    pub ns: Vec3,
+    /// Unit direction toward the camera.
+    pub wo: Vec3,
+    /// Camera-ray distance to the hit.
+    pub depth: f32,
+    /// Material index of the hit.
+    pub material: u32,
+    /// Texture coordinates of the hit.
+    pub uvs: [Vec2; 2],
+    /// Emitted radiance toward the camera when the hit is on an emitter.
+    pub emission: Vec3,
+    /// Base colour at the hit (the albedo AOV).
+    pub albedo: Vec3,
+    /// Shading normal as the surface reports it (the normal AOV, not flipped).
+    pub normal: Vec3,
+}
+
+/// Fills `texels` (row-major, `width` per row) with the primary hits of `iteration`; returns the
+/// rays traced.
+pub(crate) fn build(
+    world: &World,
+    camera: &Camera,
+    seed: u64,
+    width: u32,
+    height: u32,
+    iteration: u32,
+    texels: &mut [GBufferTexel],
+) -> u64 {
+    texels
+        .par_chunks_mut(width as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let y = y as u32;
+            for (x, t) in row.iter_mut().enumerate() {
+                let x = x as u32;
+                let mut rng = pixel_rng(seed, width, x, y, iteration);
+                let ray = camera_ray(camera, x, y, width, height, &mut rng);
+                *t = GBufferTexel::default();
+                let Some(hit) = world.intersect(&ray) else {
+                    continue;
+                };
+                let si = world.surface(&ray, &hit);
+                let wo = -ray.dir.normalize();
+                let (ns, ng) = si.facing(wo);
+                let scene = &world.scene;
+                let emission = world
+                    .lights
+                    .light_of_hit(si.instance, si.prim)
+                    .and_then(|light| world.lights.triangle_point(light, si.bary))
+                    .map_or(Vec3::ZERO, |point| world.lights.radiance(scene, &point, wo));
+                let albedo = scene
+                    .materials
+                    .get(si.material as usize)
+                    .map_or(Vec3::ZERO, |m| {
+                        m.resolve(&scene.textures, &si.uvs).base_color
+                    });
+                *t = GBufferTexel {
+                    hit: true,
+                    p: si.p,
+                    ng,
+                    ns,
+                    wo,
+                    depth: hit.t * ray.dir.length(),
+                    material: si.material,
+                    uvs: si.uvs,
+                    emission,
+                    albedo,
+                    normal: si.ns,
+                };
+            }
+        });
+    texels.len() as u64
+}
+
+/// Whether a neighbour's domain is similar enough to reuse from (Bitterli 2020 §6): shading
+/// normals within `normal_threshold` (cosine) and depths within `depth_threshold` (relative to
+/// `expected_depth`, the distance the current camera would see the neighbour at).
+pub(crate) fn similar(
+    center: &GBufferTexel,
+    neighbour: &GBufferTexel,
+    neighbour_depth: f32,
+    expected_depth: f32,
+    normal_threshold: f32,
+    depth_threshold: f32,
+) -> bool {
+    neighbour.hit
+        && center.ns.dot(neighbour.ns) >= normal_threshold
+        && (neighbour_depth - expected_depth).abs() <= depth_threshold * expected_depth
+}

@@ -1,0 +1,691 @@
+//! ReSTIR DI (Bitterli et al. 2020): direct lighting by spatiotemporal reservoir resampling, in
+//! the GRIS formulation of RESTIR.md (Lin et al. 2022; the 2023 course notes).
+//!
+//! One iteration ("frame") at a fixed or moving camera runs, each stage in its own file:
+//! 1. [`gbuffer`]: one jittered primary hit per pixel; emission seen by the camera;
+//! 2. `candidates`: `candidates` light samples (and optionally `bsdf_candidates`) per pixel,
+//!    RIS with the unshadowed target p̂ = luminance(f_s · L_e · G);
+//! 3. `visibility`: when enabled, `W = 0` for an occluded selected sample;
+//! 4. [`temporal`]: the previous iteration's final reservoir at the reprojected pixel;
+//! 5. `spatial`: `spatial_passes` ping-pong passes over `spatial_samples` neighbours;
+//! 6. `shade`: `f_q(y) · W` with one shadow ray.
+//!
+//! Offline use averages the shaded iterations in the film; in the unbiased modes that mean
+//! converges to the path tracer's direct lighting (`max_depth = 1`).
+//!
+//! # Measures
+//! Triangle lights are sampled in area measure (`pmf · pdf_area`) and punctual lights are
+//! discrete (`pmf`, a mass); a reservoir mixes both, each candidate's weight p̂/p_src being taken
+//! in its own point's measure (see `domain`), which is exactly RIS on the mixed measure.
+//!
+//! # Bias correction and visibility
+//! [`BiasCorrection::None`] weighs inputs by confidence (1/M): biased where domains differ.
+//! [`BiasCorrection::Talbot`] (generalised balance heuristic, O(k²) target evaluations) and
+//! [`BiasCorrection::Pairwise`] (O(k)) are unbiased. When the domains' supports are filtered by
+//! visibility (`visibility_reuse`, or BSDF candidates, which are visible by construction), the
+//! target of each domain becomes `p̂ · V` and the unbiased modes trace the shadow rays those
+//! weights need ("ray-traced" bias correction): for pairwise two per neighbour, for Talbot one
+//! per (input, other domain) pair, none for a sample at its own domain whose visibility is known.
+//! They are counted in the render's ray counter and in [`RestirDiStats::mis_shadow_rays`]. The
+//! output sample's visibility from its pixel is then known, so shading needs no further ray.
+//!
+//! # Confidence
+//! Confidences add on combination; temporal reuse caps the history's at `m_cap` × the current
+//! reservoir's (which keeps correct MIS weights unbiased and bounds how long history dominates).
+
+pub mod gbuffer;
+pub mod temporal;
+
+mod candidates;
+mod domain;
+mod mis;
+mod shade;
+mod spatial;
+mod visibility;
+
+#[cfg(test)]
+mod tests;
+
+use std::fmt;
+use std::str::FromStr;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::{UVec2, Vec3};
+use rayon::prelude::*;
+
+use crate::film::{Film, FilmSample};
+use crate::lights::{LightPoint, LightSampler, LightSamplerKind};
+use crate::sampling::reservoir::Reservoir;
+use crate::sampling::Rng;
+use crate::scene::Camera;
+use crate::world::World;
+
+use super::render::{Iterate, RenderSettings};
+use domain::Domain;
+use gbuffer::GBufferTexel;
+use mis::{combine, ReuseInput};
+use visibility::{CacheEntry, CachePolicy, VisibilityCounters};
+
+/// Most spatial neighbours one pass may take (per-pixel state is on the stack).
+pub const MAX_SPATIAL_SAMPLES: u32 = 16;
+
+/// Errors of the ReSTIR DI settings.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum RestirDiError {
+    /// A bias-correction name that is not `none`, `talbot` or `pairwise`.
+    #[error("unknown bias correction '{0}' (expected 'none', 'talbot' or 'pairwise')")]
+    UnknownBiasCorrection(String),
+    /// A setting outside its range.
+    #[error("invalid ReSTIR DI setting: {0}")]
+    InvalidSetting(String),
+}
+
+/// How reservoirs from other domains are weighted (RESTIR.md, "Reuse").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum BiasCorrection {
+    /// `m_i = c_i / Σ c_j` (the paper's 1/M): cheap, biased where domains differ.
+    None,
+    /// Generalised balance heuristic `m_i = c_i T_i / Σ_j c_j T_j`: unbiased, O(k²).
+    Talbot,
+    /// Pairwise MIS with the canonical sample (Bitterli 2022): unbiased, O(k). The default.
+    #[default]
+    Pairwise,
+}
+
+impl BiasCorrection {
+    /// Every mode, in the order the CLI lists them.
+    pub const ALL: [BiasCorrection; 3] = [
+        BiasCorrection::None,
+        BiasCorrection::Talbot,
+        BiasCorrection::Pairwise,
+    ];
+
+    /// The name parsed by [`FromStr`].
+    pub fn name(self) -> &'static str {
+        match self {
+            BiasCorrection::None => "none",
+            BiasCorrection::Talbot => "talbot",
+            BiasCorrection::Pairwise => "pairwise",
+        }
+    }
+}
+
+impl fmt::Display for BiasCorrection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for BiasCorrection {
+    type Err = RestirDiError;
+
+    /// Parses `none`, `talbot` or `pairwise` (case-insensitive, surrounding spaces ignored).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let t = s.trim();
+        BiasCorrection::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(t))
+            .ok_or_else(|| RestirDiError::UnknownBiasCorrection(s.to_string()))
+    }
+}
+
+/// Settings of ReSTIR DI, with the defaults of Bitterli et al. 2020 where they exist.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RestirDiSettings {
+    /// Initial light candidates per pixel (M). Default 32.
+    pub candidates: u32,
+    /// Initial BSDF candidates per pixel, MIS-combined with the light candidates (balance
+    /// heuristic in area measure); implies the visibility test. Default 0.
+    pub bsdf_candidates: u32,
+    /// How light candidates choose a light. Default power-proportional.
+    pub light_sampler: LightSamplerKind,
+    /// Shadow-test each initial reservoir's sample and zero W when occluded. Default true.
+    pub visibility_reuse: bool,
+    /// Reuse the previous iteration's reservoir. Default true.
+    pub temporal: bool,
+    /// Cap of the history's confidence, in multiples of the current one. Default 20.
+    pub m_cap: f32,
+    /// Spatial neighbours per pass (K, at most [`MAX_SPATIAL_SAMPLES`]). Default 5.
+    pub spatial_samples: u32,
+    /// Radius of the neighbour disk in pixels. Default 30.
+    pub radius: f32,
+    /// Spatial passes (ping-pong). Default 1.
+    pub spatial_passes: u32,
+    /// Smallest cosine between a neighbour's shading normal and this pixel's. Default 0.9.
+    pub normal_threshold: f32,
+    /// Largest relative depth difference of a neighbour. Default 0.1.
+    pub depth_threshold: f32,
+    /// MIS weights of reuse. Default pairwise.
+    pub bias_correction: BiasCorrection,
+    /// Reuse shadow-ray results for unchanged samples (an approximation, see the
+    /// `visibility` stage). Default false.
+    pub visibility_cache: bool,
+    /// Oldest reusable visibility-cache entry, in iterations. Default 4.
+    pub visibility_cache_max_age: u32,
+    /// Largest shading-point jitter for a cache hit, relative to the camera distance.
+    /// Default 0.01.
+    pub visibility_cache_max_offset: f32,
+}
+
+impl Default for RestirDiSettings {
+    fn default() -> Self {
+        RestirDiSettings {
+            candidates: 32,
+            bsdf_candidates: 0,
+            light_sampler: LightSamplerKind::Power,
+            visibility_reuse: true,
+            temporal: true,
+            m_cap: 20.0,
+            spatial_samples: 5,
+            radius: 30.0,
+            spatial_passes: 1,
+            normal_threshold: 0.9,
+            depth_threshold: 0.1,
+            bias_correction: BiasCorrection::Pairwise,
+            visibility_cache: false,
+            visibility_cache_max_age: 4,
+            visibility_cache_max_offset: 0.01,
+        }
+    }
+}
+
+impl RestirDiSettings {
+    /// Checks every setting's range.
+    pub fn validate(&self) -> Result<(), RestirDiError> {
+        let bad = |m: String| Err(RestirDiError::InvalidSetting(m));
+        if self.candidates == 0 && self.bsdf_candidates == 0 {
+            return bad("at least one light or BSDF candidate is needed".into());
+        }
+        if self.spatial_samples > MAX_SPATIAL_SAMPLES {
+            return bad(format!(
+                "spatial samples {} exceed the maximum {MAX_SPATIAL_SAMPLES}",
+                self.spatial_samples
+            ));
+        }
+        if !(self.m_cap > 0.0 && self.m_cap.is_finite()) {
+            return bad(format!("m_cap {} must be positive", self.m_cap));
+        }
+        if !(self.radius >= 0.0 && self.radius.is_finite()) {
+            return bad(format!("radius {} must be non-negative", self.radius));
+        }
+        if !(-1.0..=1.0).contains(&self.normal_threshold) {
+            return bad(format!(
+                "normal threshold {} outside [-1, 1]",
+                self.normal_threshold
+            ));
+        }
+        if !(self.depth_threshold >= 0.0) {
+            return bad(format!(
+                "depth threshold {} is negative",
+                self.depth_threshold
+            ));
+        }
+        if !(self.visibility_cache_max_offset >= 0.0) {
+            return bad("visibility cache offset is negative".into());
+        }
+        Ok(())
+    }
+
+    /// Whether the domains' supports are visibility-filtered (see the module docs).
+    fn filtered(&self) -> bool {
+        self.visibility_reuse || self.bsdf_candidates > 0
+    }
+}
+
+/// One pixel's reservoir and whether its sample is known to be visible from the pixel.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PixelReservoir {
+    /// The reservoir over light points.
+    pub reservoir: Reservoir<LightPoint>,
+    /// True when the sample has been found unoccluded from this pixel's shading point.
+    pub visible: bool,
+}
+
+impl PixelReservoir {
+    /// The selected light point.
+    pub fn sample(&self) -> Option<LightPoint> {
+        self.reservoir.y
+    }
+}
+
+/// Counters of a ReSTIR DI integrator since it was created.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RestirDiStats {
+    /// Primary rays.
+    pub primary_rays: u64,
+    /// Rays traced for BSDF candidates.
+    pub bsdf_candidate_rays: u64,
+    /// Shadow rays of visibility reuse.
+    pub visibility_rays: u64,
+    /// Shadow rays traced inside MIS weights (ray-traced bias correction).
+    pub mis_shadow_rays: u64,
+    /// Shadow rays of shading.
+    pub shading_rays: u64,
+    /// Shadow rays the visibility cache saved.
+    pub cache_saved_rays: u64,
+}
+
+#[derive(Default)]
+struct AtomicStats {
+    primary_rays: AtomicU64,
+    bsdf_candidate_rays: AtomicU64,
+    visibility_rays: AtomicU64,
+    mis_shadow_rays: AtomicU64,
+    shading_rays: AtomicU64,
+    cache_saved_rays: AtomicU64,
+}
+
+impl AtomicStats {
+    fn add(c: &AtomicU64, v: u64) {
+        if v > 0 {
+            c.fetch_add(v, Ordering::Relaxed);
+        }
+    }
+
+    fn snapshot(&self) -> RestirDiStats {
+        let g = |c: &AtomicU64| c.load(Ordering::Relaxed);
+        RestirDiStats {
+            primary_rays: g(&self.primary_rays),
+            bsdf_candidate_rays: g(&self.bsdf_candidate_rays),
+            visibility_rays: g(&self.visibility_rays),
+            mis_shadow_rays: g(&self.mis_shadow_rays),
+            shading_rays: g(&self.shading_rays),
+            cache_saved_rays: g(&self.cache_saved_rays),
+        }
+    }
+}
+
+/// Random-stream tags of the stages (keys beside the pixel and iteration).
+const STAGE_CANDIDATES: u64 = 1;
+const STAGE_TEMPORAL: u64 = 2;
+const STAGE_SPATIAL: u64 = 3;
+
+/// The ReSTIR DI integrator over one [`World`], holding the per-pixel state across iterations.
+pub struct RestirDi<'w> {
+    world: &'w World,
+    settings: RestirDiSettings,
+    sampler: Box<dyn LightSampler>,
+    width: u32,
+    height: u32,
+    gbuffer: Vec<GBufferTexel>,
+    prev_gbuffer: Vec<GBufferTexel>,
+    reservoirs: Vec<PixelReservoir>,
+    scratch: Vec<PixelReservoir>,
+    prev_reservoirs: Vec<PixelReservoir>,
+    cache: Vec<CacheEntry>,
+    prev_camera: Option<Camera>,
+    stats: AtomicStats,
+    #[cfg(test)]
+    fault: mis::MisFault,
+}
+
+impl<'w> RestirDi<'w> {
+    /// Prepares the light sampler; per-pixel buffers are sized on the first iteration.
+    /// Settings beyond their ranges ([`RestirDiSettings::validate`]) are clamped.
+    pub fn new(world: &'w World, settings: RestirDiSettings) -> Self {
+        let mut settings = settings;
+        settings.spatial_samples = settings.spatial_samples.min(MAX_SPATIAL_SAMPLES);
+        let sampler = settings.light_sampler.build(&world.scene, &world.lights);
+        RestirDi {
+            world,
+            settings,
+            sampler,
+            width: 0,
+            height: 0,
+            gbuffer: Vec::new(),
+            prev_gbuffer: Vec::new(),
+            reservoirs: Vec::new(),
+            scratch: Vec::new(),
+            prev_reservoirs: Vec::new(),
+            cache: Vec::new(),
+            prev_camera: None,
+            stats: AtomicStats::default(),
+            #[cfg(test)]
+            fault: mis::MisFault::None,
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &RestirDiSettings {
+        &self.settings
+    }
+
+    /// Counters since creation.
+    pub fn stats(&self) -> RestirDiStats {
+        self.stats.snapshot()
+    }
+
+    /// The final reservoirs of the last iteration, row-major.
+    pub fn final_reservoirs(&self) -> &[PixelReservoir] {
+        &self.prev_reservoirs
+    }
+
+    fn resize(&mut self, width: u32, height: u32) {
+        if self.width == width && self.height == height {
+            return;
+        }
+        let n = width as usize * height as usize;
+        self.width = width;
+        self.height = height;
+        self.gbuffer = vec![GBufferTexel::default(); n];
+        self.prev_gbuffer = vec![GBufferTexel::default(); n];
+        self.reservoirs = vec![PixelReservoir::default(); n];
+        self.scratch = vec![PixelReservoir::default(); n];
+        self.prev_reservoirs = vec![PixelReservoir::default(); n];
+        self.cache = vec![CacheEntry::default(); n];
+        self.prev_camera = None;
+    }
+
+    /// Stages 2–3: initial candidates and visibility reuse into `self.reservoirs`.
+    fn initial_pass(&mut self, seed: u64, iteration: u32) {
+        let (world, settings, sampler, stats) =
+            (self.world, &self.settings, &*self.sampler, &self.stats);
+        let width = self.width as usize;
+        let gbuffer = &self.gbuffer;
+        let policy = self.cache_policy(iteration);
+        let filtered = settings.filtered();
+        self.reservoirs
+            .par_chunks_mut(width)
+            .zip(self.cache.par_chunks_mut(width))
+            .enumerate()
+            .for_each(|(y, (row, cache_row))| {
+                let (mut bsdf_rays, mut vis) = (0u64, VisibilityCounters::default());
+                for (x, (out, cache)) in row.iter_mut().zip(cache_row.iter_mut()).enumerate() {
+                    let pixel = y * width + x;
+                    let texel = &gbuffer[pixel];
+                    *out = PixelReservoir::default();
+                    let Some(domain) = Domain::from_texel(world, texel) else {
+                        continue;
+                    };
+                    let mut rng =
+                        Rng::for_key(seed, &[pixel as u64, iteration as u64, STAGE_CANDIDATES]);
+                    let (mut r, rays) = candidates::initial_reservoir(
+                        world,
+                        sampler,
+                        &domain,
+                        settings.candidates,
+                        settings.bsdf_candidates,
+                        &mut rng,
+                    );
+                    bsdf_rays += rays;
+                    if filtered {
+                        let contribution = r.sample().and_then(|y| {
+                            (r.reservoir.w > 0.0)
+                                .then(|| domain.contribution(world, &y).map(|c| (y, c)))
+                                .flatten()
+                        });
+                        match contribution {
+                            Some((y, c))
+                                if visibility::visible_at_pixel(
+                                    world,
+                                    &domain,
+                                    texel.depth,
+                                    &y,
+                                    &c,
+                                    cache,
+                                    &policy,
+                                    &mut vis,
+                                ) =>
+                            {
+                                r.visible = true
+                            }
+                            _ => r.reservoir.discard_sample(),
+                        }
+                    }
+                    *out = r;
+                }
+                AtomicStats::add(&stats.bsdf_candidate_rays, bsdf_rays);
+                AtomicStats::add(&stats.visibility_rays, vis.rays);
+                AtomicStats::add(&stats.cache_saved_rays, vis.saved);
+            });
+    }
+
+    fn cache_policy(&self, iteration: u32) -> CachePolicy {
+        CachePolicy {
+            enabled: self.settings.visibility_cache,
+            iteration,
+            max_age: self.settings.visibility_cache_max_age,
+            max_offset: self.settings.visibility_cache_max_offset,
+        }
+    }
+
+    /// Stage 4: temporal reuse from `prev_reservoirs` into `self.reservoirs`.
+    fn temporal_pass(&mut self, seed: u64, iteration: u32, camera: &Camera) {
+        let Some(prev_camera) = self.prev_camera.as_ref() else {
+            return;
+        };
+        let (world, settings, stats) = (self.world, &self.settings, &self.stats);
+        let (w, h) = (self.width, self.height);
+        let width = w as usize;
+        let (gbuffer, prev_gbuffer) = (&self.gbuffer, &self.prev_gbuffer);
+        let (current, prev) = (&self.reservoirs, &self.prev_reservoirs);
+        let prev_origin = prev_camera.world_from_camera.transform_point3(Vec3::ZERO);
+        #[cfg(test)]
+        let fault = self.fault;
+        self.scratch
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let mut mis_rays = 0u64;
+                for (x, out) in row.iter_mut().enumerate() {
+                    let pixel = y * width + x;
+                    let texel = &gbuffer[pixel];
+                    let canonical = &current[pixel];
+                    *out = *canonical;
+                    let Some(domain) = Domain::from_texel(world, texel) else {
+                        continue;
+                    };
+                    let Some(pp) = temporal::reproject(
+                        UVec2::new(x as u32, y as u32),
+                        prev_camera,
+                        camera,
+                        texel.p,
+                        w,
+                        h,
+                    ) else {
+                        continue;
+                    };
+                    let prev_index = (pp.y * w + pp.x) as usize;
+                    let prev_texel = &prev_gbuffer[prev_index];
+                    let expected_depth = texel.p.distance(prev_origin);
+                    if !gbuffer::similar(
+                        texel,
+                        prev_texel,
+                        prev_texel.depth,
+                        expected_depth,
+                        settings.normal_threshold,
+                        settings.depth_threshold,
+                    ) {
+                        continue;
+                    }
+                    let Some(prev_domain) = Domain::from_texel(world, prev_texel) else {
+                        continue;
+                    };
+                    let prev_r = &prev[prev_index];
+                    let c_c = canonical.reservoir.m;
+                    let inputs = [
+                        ReuseInput {
+                            reservoir: canonical,
+                            domain: &domain,
+                            confidence: c_c,
+                        },
+                        ReuseInput {
+                            reservoir: prev_r,
+                            domain: &prev_domain,
+                            confidence: prev_r.reservoir.m.min(settings.m_cap * c_c),
+                        },
+                    ];
+                    let mut rng =
+                        Rng::for_key(seed, &[pixel as u64, iteration as u64, STAGE_TEMPORAL]);
+                    let (r, counters) = combine(
+                        world,
+                        &inputs,
+                        settings.bias_correction,
+                        settings.filtered(),
+                        &mut rng,
+                        #[cfg(test)]
+                        fault,
+                    );
+                    mis_rays += counters.shadow_rays;
+                    *out = r;
+                }
+                AtomicStats::add(&stats.mis_shadow_rays, mis_rays);
+            });
+        std::mem::swap(&mut self.reservoirs, &mut self.scratch);
+    }
+
+    /// Stage 5: one spatial pass from `self.reservoirs` into `self.scratch`, then swapped.
+    fn spatial_pass(&mut self, seed: u64, iteration: u32, pass: u32) {
+        let (world, settings, stats) = (self.world, &self.settings, &self.stats);
+        let (w, h) = (self.width, self.height);
+        let width = w as usize;
+        let gbuffer = &self.gbuffer;
+        let input = &self.reservoirs;
+        #[cfg(test)]
+        let fault = self.fault;
+        self.scratch
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let mut mis_rays = 0u64;
+                for (x, out) in row.iter_mut().enumerate() {
+                    let pixel = y * width + x;
+                    let texel = &gbuffer[pixel];
+                    let canonical = &input[pixel];
+                    *out = *canonical;
+                    let Some(domain) = Domain::from_texel(world, texel) else {
+                        continue;
+                    };
+                    let mut rng = Rng::for_key(
+                        seed,
+                        &[pixel as u64, iteration as u64, STAGE_SPATIAL, pass as u64],
+                    );
+                    let (chosen, count) = spatial::choose_neighbours(
+                        x as u32,
+                        y as u32,
+                        w,
+                        h,
+                        gbuffer,
+                        settings.spatial_samples,
+                        settings.radius,
+                        settings.normal_threshold,
+                        settings.depth_threshold,
+                        &mut rng,
+                    );
+                    if count == 0 {
+                        continue;
+                    }
+                    let mut domains: [Option<Domain>; MAX_SPATIAL_SAMPLES as usize] =
+                        [const { None }; MAX_SPATIAL_SAMPLES as usize];
+                    for (d, &index) in domains.iter_mut().zip(&chosen[..count]) {
+                        *d = Domain::from_texel(world, &gbuffer[index as usize]);
+                    }
+                    let first = ReuseInput {
+                        reservoir: canonical,
+                        domain: &domain,
+                        confidence: canonical.reservoir.m,
+                    };
+                    let mut inputs = [first; mis::MAX_INPUTS];
+                    let mut n = 1;
+                    for (d, &index) in domains.iter().zip(&chosen[..count]) {
+                        if let Some(d) = d {
+                            let r = &input[index as usize];
+                            inputs[n] = ReuseInput {
+                                reservoir: r,
+                                domain: d,
+                                confidence: r.reservoir.m,
+                            };
+                            n += 1;
+                        }
+                    }
+                    let (r, counters) = combine(
+                        world,
+                        &inputs[..n],
+                        settings.bias_correction,
+                        settings.filtered(),
+                        &mut rng,
+                        #[cfg(test)]
+                        fault,
+                    );
+                    mis_rays += counters.shadow_rays;
+                    *out = r;
+                }
+                AtomicStats::add(&stats.mis_shadow_rays, mis_rays);
+            });
+        std::mem::swap(&mut self.reservoirs, &mut self.scratch);
+    }
+
+    /// Stage 6: shading into the film.
+    fn shade_pass(&mut self, iteration: u32, film: &mut Film) {
+        let (world, stats) = (self.world, &self.stats);
+        let width = self.width as usize;
+        let (gbuffer, reservoirs) = (&self.gbuffer, &self.reservoirs);
+        let policy = self.cache_policy(iteration);
+        film.rows_mut()
+            .zip(self.cache.par_chunks_mut(width))
+            .for_each(|(mut row, cache_row)| {
+                let y = row.y() as usize;
+                let mut vis = VisibilityCounters::default();
+                for (x, cache) in cache_row.iter_mut().enumerate() {
+                    let pixel = y * width + x;
+                    let texel = &gbuffer[pixel];
+                    let domain = Domain::from_texel(world, texel);
+                    let radiance = shade::shade(
+                        world,
+                        texel,
+                        domain.as_ref(),
+                        &reservoirs[pixel],
+                        cache,
+                        &policy,
+                        &mut vis,
+                    );
+                    let sample = FilmSample {
+                        radiance,
+                        albedo: texel.albedo,
+                        normal: texel.normal,
+                        depth: texel.hit.then_some(texel.depth),
+                    };
+                    row.add_sample(x as u32, &sample);
+                }
+                AtomicStats::add(&stats.shading_rays, vis.rays);
+                AtomicStats::add(&stats.cache_saved_rays, vis.saved);
+            });
+    }
+}
+
+impl Iterate for RestirDi<'_> {
+    fn iterate(&mut self, s: &RenderSettings, iteration: u32, film: &mut Film) -> u64 {
+        let before = self.stats.snapshot();
+        self.resize(s.width, s.height);
+        let primary = gbuffer::build(
+            self.world,
+            &s.camera,
+            s.seed,
+            s.width,
+            s.height,
+            iteration,
+            &mut self.gbuffer,
+        );
+        AtomicStats::add(&self.stats.primary_rays, primary);
+        self.initial_pass(s.seed, iteration);
+        if self.settings.temporal {
+            self.temporal_pass(s.seed, iteration, &s.camera);
+        }
+        if self.settings.spatial_samples > 0 {
+            for pass in 0..self.settings.spatial_passes {
+                self.spatial_pass(s.seed, iteration, pass);
+            }
+        }
+        self.shade_pass(iteration, film);
+        // The final reservoirs and G-buffer become the next iteration's history.
+        std::mem::swap(&mut self.prev_reservoirs, &mut self.reservoirs);
+        std::mem::swap(&mut self.prev_gbuffer, &mut self.gbuffer);
+        self.prev_camera = Some(s.camera.clone());
+        let after = self.stats.snapshot();
+        (after.primary_rays - before.primary_rays)
+            + (after.bsdf_candidate_rays - before.bsdf_candidate_rays)
+            + (after.visibility_rays - before.visibility_rays)
+            + (after.mis_shadow_rays - before.mis_shadow_rays)
+            + (after.shading_rays - before.shading_rays)
+    }
+}

@@ -1,0 +1,58 @@
+//! Stage 5, spatial reuse (Bitterli 2020 §4, Alg. 5 lines 11–16): up to `spatial_samples`
+//! neighbours drawn uniformly in a disk of `radius` pixels, rejected when their normal
+//! (cosine < 0.9 by default) or depth (relative difference > 10%) differ from this pixel's,
+//! combined with this pixel's reservoir (the canonical input) under the chosen bias
+//! correction. Passes ping-pong: pass k reads only pass k − 1's output.
+
+use glam::Vec2;
+
+use crate::sampling::warp::sample_uniform_disk_concentric;
+use crate::sampling::Rng;
+
+use super::gbuffer::{similar, GBufferTexel};
+use super::MAX_SPATIAL_SAMPLES;
+
+/// Neighbour pixel indices chosen for pixel (x, y): distinct, not the pixel itself, inside the
+/// image, with a similar domain. Returns the array and how many entries are used.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn choose_neighbours(
+    x: u32,
+    y: u32,
+    width: u32,
+    height: u32,
+    gbuffer: &[GBufferTexel],
+    samples: u32,
+    radius: f32,
+    normal_threshold: f32,
+    depth_threshold: f32,
+    rng: &mut Rng,
+) -> ([u32; MAX_SPATIAL_SAMPLES as usize], usize) {
+    let mut out = [0u32; MAX_SPATIAL_SAMPLES as usize];
+    let mut count = 0usize;
+    let center_index = y * width + x;
+    let center = &gbuffer[center_index as usize];
+    for _ in 0..samples.min(MAX_SPATIAL_SAMPLES) {
+        let offset = sample_uniform_disk_concentric(rng.next_vec2()) * radius;
+        let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
+        if !(q.x >= 0.0 && q.y >= 0.0 && q.x < width as f32 && q.y < height as f32) {
+            continue;
+        }
+        let index = q.y as u32 * width + q.x as u32;
+        if index == center_index || out[..count].contains(&index) {
+            continue;
+        }
+        let n = &gbuffer[index as usize];
+        if similar(
+            center,
+            n,
+            n.depth,
+            center.depth,
+            normal_threshold,
+            depth_threshold,
+        ) {
+            out[count] = index;
+            count += 1;
+        }
+    }
+    (out, count)
+}

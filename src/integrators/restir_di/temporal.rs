@@ -1,0 +1,99 @@
+//! Stage 4, temporal reuse (Bitterli 2020 §4, Alg. 5 lines 7–10): the previous iteration's final
+//! reservoir at the reprojected pixel is combined with this pixel's initial reservoir (the
+//! canonical input) under the chosen bias correction, its confidence capped at
+//! `m_cap` × the canonical confidence (RESTIR.md: the cap keeps correct MIS weights unbiased).
+//! The previous domain is the previous iteration's G-buffer texel, so p̂_prev is exact.
+
+use glam::{UVec2, Vec2, Vec3};
+
+use crate::scene::Camera;
+
+/// The pixel of the previous camera's image that saw the world position `p`, for a pixel whose
+/// current primary hit is `p` (`pixel` and `camera` are the current ones; the reprojection only
+/// depends on `p` and the previous camera, but keeps the current pixel as the fallback-free
+/// signature a motion-vector implementation would have). `None` when `p` is behind the previous
+/// camera or outside its image.
+pub fn reproject(
+    pixel: UVec2,
+    previous_camera: &Camera,
+    camera: &Camera,
+    p: Vec3,
+    width: u32,
+    height: u32,
+) -> Option<UVec2> {
+    if previous_camera.world_from_camera == camera.world_from_camera
+        && previous_camera.yfov == camera.yfov
+    {
+        // A fixed camera: the same pixel (the primary hit is jittered inside it).
+        return (pixel.x < width && pixel.y < height).then_some(pixel);
+    }
+    let film = project(previous_camera, p, width, height)?;
+    if !(film.x >= 0.0 && film.y >= 0.0 && film.x < width as f32 && film.y < height as f32) {
+        return None;
+    }
+    Some(UVec2::new(film.x as u32, film.y as u32))
+}
+
+/// Film position (pixels, x right, y down) where `camera` sees `p`: the inverse of
+/// [`Camera::generate_ray`]. `None` behind the camera.
+pub fn project(camera: &Camera, p: Vec3, width: u32, height: u32) -> Option<Vec2> {
+    let local = camera.world_from_camera.inverse().transform_point3(p);
+    if !(local.z < 0.0) {
+        return None;
+    }
+    let aspect = width as f32 / height as f32;
+    let tan_half = (0.5 * camera.yfov).tan();
+    let ndc_x = local.x / -local.z / (aspect * tan_half);
+    let ndc_y = local.y / -local.z / tan_half;
+    Some(Vec2::new(
+        (ndc_x + 1.0) * 0.5 * width as f32,
+        (1.0 - ndc_y) * 0.5 * height as f32,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Affine3A, Quat};
+
+    fn camera(translation: Vec3, yaw: f32) -> Camera {
+        Camera {
+            name: "c".into(),
+            world_from_camera: Affine3A::from_rotation_translation(
+                Quat::from_rotation_y(yaw),
+                translation,
+            ),
+            yfov: 0.8,
+        }
+    }
+
+    #[test]
+    fn projection_inverts_ray_generation() {
+        let cam = camera(Vec3::new(0.3, 1.0, 4.0), 0.2);
+        for film in [
+            Vec2::new(3.5, 7.25),
+            Vec2::new(30.1, 0.5),
+            Vec2::new(16.0, 20.0),
+        ] {
+            let (o, d) = cam.generate_ray(film, 32, 24);
+            let got = project(&cam, o + 2.7 * d, 32, 24).expect("in front of the camera");
+            assert!(
+                (got - film).abs().max_element() < 1e-3,
+                "expected film position {film}, got {got}"
+            );
+        }
+        assert!(project(&cam, Vec3::new(0.3, 1.0, 9.0), 32, 24).is_none());
+    }
+
+    #[test]
+    fn reprojection_follows_a_moving_camera() {
+        let prev = camera(Vec3::new(0.0, 0.0, 5.0), 0.0);
+        let cur = camera(Vec3::new(0.5, 0.0, 5.0), 0.05);
+        let (o, d) = prev.generate_ray(Vec2::new(10.5, 6.5), 32, 24);
+        let p = o + 3.0 * d;
+        let got = reproject(UVec2::new(0, 0), &prev, &cur, p, 32, 24);
+        assert_eq!(got, Some(UVec2::new(10, 6)));
+        let fixed = reproject(UVec2::new(4, 5), &cur, &cur, p, 32, 24);
+        assert_eq!(fixed, Some(UVec2::new(4, 5)));
+    }
+}

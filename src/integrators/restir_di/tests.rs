@@ -1,0 +1,320 @@
+//! Convergence of ReSTIR DI to the path tracer's direct lighting, and its determinism.
+//!
+//! Unbiasedness is tested on the mean radiance (luminance) over the frame and its four
+//! quadrants, excluding pixels that see an emitter directly (identical in both and much
+//! brighter, they would dilute a bias in the reflected light). Variances come from independent
+//! runs (different seeds), never from the correlated iterations of one run. Each comparison is a
+//! two-sided z-test at |z| < 4.5 (α ≈ 7e-6 under a normal, ≈ 4e-4 under Student's t with 15
+//! dof for the estimated variance), and every configuration checks that its standard error is
+//! below 0.2% of the mean, so a 1% bias is at least 5 standard errors away and is caught.
+
+use glam::Vec3;
+
+use super::mis::MisFault;
+use super::*;
+use crate::film::{AovSet, Film};
+use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
+use crate::integrators::PathSettings;
+use crate::lights::luminance;
+use crate::scene::{generate, Scene};
+
+const SIZE: u32 = 24;
+const Z_LIMIT: f64 = 4.5;
+const MAX_REL_SE: f64 = 0.002;
+const RUNS: u64 = 16;
+
+fn settings_for(
+    scene: &Scene,
+    integrator: IntegratorSettings,
+    spp: u32,
+    seed: u64,
+) -> RenderSettings {
+    RenderSettings {
+        width: SIZE,
+        height: SIZE,
+        budget: Budget::Samples(spp),
+        seed,
+        threads: 0,
+        camera: scene.cameras[0].clone(),
+        aovs: AovSet::default(),
+        integrator,
+    }
+}
+
+/// Per-pixel luminance of the mean image of one run.
+fn restir_run(
+    world: &World,
+    s: &RenderSettings,
+    rs: &RestirDiSettings,
+    fault: MisFault,
+) -> Vec<f64> {
+    let mut integrator = RestirDi::new(world, rs.clone());
+    integrator.fault = fault;
+    let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
+    let Budget::Samples(n) = s.budget else {
+        unreachable!("tests use sample budgets")
+    };
+    for i in 0..n {
+        integrator.iterate(s, i, &mut film);
+    }
+    lum(&film.image())
+}
+
+fn lum(image: &crate::film::Image) -> Vec<f64> {
+    image
+        .rgb()
+        .expect("rgb")
+        .iter()
+        .map(|c| luminance(Vec3::from_array(*c)) as f64)
+        .collect()
+}
+
+/// The regions tested: the whole frame and its quadrants, as pixel masks.
+fn regions(mask: &[bool]) -> Vec<(&'static str, Vec<bool>)> {
+    let n = SIZE as usize;
+    let half = n / 2;
+    let quadrant = |qx: usize, qy: usize| -> Vec<bool> {
+        (0..n * n)
+            .map(|i| mask[i] && (i % n) / half == qx && (i / n) / half == qy)
+            .collect()
+    };
+    vec![
+        ("frame", mask.to_vec()),
+        ("top left", quadrant(0, 0)),
+        ("top right", quadrant(1, 0)),
+        ("bottom left", quadrant(0, 1)),
+        ("bottom right", quadrant(1, 1)),
+    ]
+}
+
+/// Mean and standard error over runs of the regional mean.
+fn region_stats(runs: &[Vec<f64>], region: &[bool]) -> (f64, f64) {
+    let values: Vec<f64> = runs
+        .iter()
+        .map(|img| {
+            let (mut s, mut k) = (0.0, 0usize);
+            for (v, &m) in img.iter().zip(region) {
+                if m {
+                    s += v;
+                    k += 1;
+                }
+            }
+            s / k.max(1) as f64
+        })
+        .collect();
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// The reference: path tracer at max depth 1, RUNS independent runs of `spp` samples.
+struct Reference {
+    world: World,
+    scene_for_camera: Scene,
+    runs: Vec<Vec<f64>>,
+    mask: Vec<bool>,
+}
+
+fn reference(scene: Scene, spp: u32) -> Reference {
+    let world = World::new(scene.clone()).expect("world");
+    let pt = IntegratorSettings::Path(PathSettings {
+        max_depth: 1,
+        ..PathSettings::default()
+    });
+    let runs: Vec<Vec<f64>> = (0..RUNS)
+        .map(|seed| {
+            let s = settings_for(&scene, pt.clone(), spp, 1000 + seed);
+            lum(&render(&world, &s, &mut |_| true).expect("render").image)
+        })
+        .collect();
+    // Pixels that see an emitter directly (radiance far above any reflected value) are left out.
+    let mean: Vec<f64> = (0..runs[0].len())
+        .map(|i| runs.iter().map(|r| r[i]).sum::<f64>() / runs.len() as f64)
+        .collect();
+    let mask = mean.iter().map(|&v| v < 2.0).collect();
+    Reference {
+        world,
+        scene_for_camera: scene,
+        runs,
+        mask,
+    }
+}
+
+/// Runs ReSTIR RUNS times and compares every region; returns the worst |z|, the frame's
+/// relative error and a report line per failing region.
+fn compare(
+    r: &Reference,
+    rs: &RestirDiSettings,
+    iterations: u32,
+    fault: MisFault,
+) -> (f64, f64, Vec<String>) {
+    let runs: Vec<Vec<f64>> = (0..RUNS)
+        .map(|seed| {
+            let s = settings_for(
+                &r.scene_for_camera,
+                IntegratorSettings::RestirDi(rs.clone()),
+                iterations,
+                seed,
+            );
+            restir_run(&r.world, &s, rs, fault)
+        })
+        .collect();
+    let mut worst = 0.0f64;
+    let mut frame_rel = 0.0;
+    let mut failures = Vec::new();
+    for (name, region) in regions(&r.mask) {
+        let (m_ref, se_ref) = region_stats(&r.runs, &region);
+        let (m, se) = region_stats(&runs, &region);
+        let z = (m - m_ref) / (se * se + se_ref * se_ref).sqrt();
+        worst = worst.max(z.abs());
+        if name == "frame" {
+            frame_rel = (m - m_ref) / m_ref;
+            assert!(
+                (se * se + se_ref * se_ref).sqrt() < MAX_REL_SE * m_ref,
+                "the test is too noisy to catch a 1% bias: standard error {:.3e} (ReSTIR {se:.3e}, \
+                 reference {se_ref:.3e}) of a mean {m_ref:.4}, expected below {MAX_REL_SE} × mean",
+                (se * se + se_ref * se_ref).sqrt()
+            );
+        }
+        if z.abs() >= Z_LIMIT {
+            failures.push(format!(
+                "{name}: expected {m_ref:.5} ± {se_ref:.1e} (path tracer), got {m:.5} ± {se:.1e} \
+                 (z = {z:.2}, relative error {:+.3}%)",
+                100.0 * (m - m_ref) / m_ref
+            ));
+        }
+    }
+    (worst, frame_rel, failures)
+}
+
+fn unbiased_configs() -> Vec<(String, RestirDiSettings)> {
+    let mut out = Vec::new();
+    for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
+        for visibility_reuse in [false, true] {
+            out.push((
+                format!("{mode}, visibility reuse {visibility_reuse}"),
+                RestirDiSettings {
+                    bias_correction: mode,
+                    visibility_reuse,
+                    candidates: 8,
+                    radius: 8.0,
+                    ..RestirDiSettings::default()
+                },
+            ));
+        }
+    }
+    out
+}
+
+fn check_scene(name: &str, scene: Scene) {
+    let r = reference(scene, 256);
+    let mut failures = Vec::new();
+    for (label, rs) in unbiased_configs() {
+        let (worst, rel, f) = compare(&r, &rs, 8, MisFault::None);
+        println!(
+            "{name} / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        failures.extend(f.into_iter().map(|f| format!("{name} / {label}: {f}")));
+    }
+    let none = RestirDiSettings {
+        bias_correction: BiasCorrection::None,
+        candidates: 8,
+        radius: 8.0,
+        ..RestirDiSettings::default()
+    };
+    let (worst, rel, _) = compare(&r, &none, 8, MisFault::None);
+    println!(
+        "{name} / none (1/M, biased): relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
+    );
+    assert!(
+        failures.is_empty(),
+        "ReSTIR DI is biased:\n{}",
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn converges_to_the_path_tracer_with_hard_shadows() {
+    check_scene("cornell_box", generate::cornell_box());
+}
+
+#[test]
+fn converges_to_the_path_tracer_on_glossy_surfaces() {
+    check_scene("glossy", generate::glossy());
+}
+
+#[test]
+fn converges_to_the_path_tracer_with_punctual_lights() {
+    check_scene("punctual_lights", generate::punctual_lights());
+}
+
+#[test]
+fn wrong_mis_weights_are_caught() {
+    let r = reference(generate::cornell_box(), 256);
+    for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
+        let rs = RestirDiSettings {
+            bias_correction: mode,
+            candidates: 8,
+            radius: 8.0,
+            ..RestirDiSettings::default()
+        };
+        // Neighbour weights 5% too small: the weights no longer sum to one.
+        let (worst, rel, failures) = compare(&r, &rs, 8, MisFault::ScaleNeighbours(0.95));
+        println!("{mode} with neighbour MIS weights × 0.95: relative error {:+.3}%, worst |z| {worst:.2}", 100.0 * rel);
+        assert!(
+            !failures.is_empty(),
+            "{mode}: MIS weights that sum to 0.95 were not caught (worst |z| = {worst:.2}, \
+             expected ≥ {Z_LIMIT})"
+        );
+    }
+}
+
+#[test]
+fn image_is_identical_for_one_and_two_threads() {
+    let scene = generate::cornell_box();
+    let world = World::new(scene.clone()).expect("world");
+    let image = |threads: usize| {
+        let mut s = settings_for(
+            &scene,
+            IntegratorSettings::RestirDi(RestirDiSettings {
+                candidates: 8,
+                ..RestirDiSettings::default()
+            }),
+            4,
+            9,
+        );
+        s.threads = threads;
+        render(&world, &s, &mut |_| true).expect("render").image
+    };
+    let (a, b) = (image(1), image(2));
+    let (a, b) = (a.rgb().expect("rgb"), b.rgb().expect("rgb"));
+    let same = a
+        .iter()
+        .zip(&b)
+        .all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+    assert!(
+        same,
+        "expected bit-identical images for 1 and 2 threads, they differ"
+    );
+}
+
+#[test]
+fn bias_correction_names_parse() {
+    for m in BiasCorrection::ALL {
+        assert_eq!(m.name().parse::<BiasCorrection>(), Ok(m));
+    }
+    assert_eq!(
+        " Talbot ".parse::<BiasCorrection>(),
+        Ok(BiasCorrection::Talbot)
+    );
+    assert!("balance".parse::<BiasCorrection>().is_err());
+    assert!(RestirDiSettings::default().validate().is_ok());
+    let too_many = RestirDiSettings {
+        spatial_samples: MAX_SPATIAL_SAMPLES + 1,
+        ..RestirDiSettings::default()
+    };
+    assert!(too_many.validate().is_err());
+}
