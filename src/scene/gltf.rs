@@ -443,24 +443,19 @@ struct Loader<'a> {
     warnings: RefCell<Vec<String>>,
 }
 
-/// Decoded `data:` URI.
-fn decode_data_uri(uri: &str) -> Option<Result<(Option<String>, Vec<u8>), String>> {
+/// The bytes of a `data:` URI (`None` if `uri` is not one).
+fn decode_data_uri(uri: &str) -> Option<Result<Vec<u8>, String>> {
     let rest = uri.strip_prefix("data:")?;
     let Some((header, payload)) = rest.split_once(',') else {
         return Some(Err("data URI has no ',' separator".to_string()));
     };
-    let (mime, is_base64) = match header.strip_suffix(";base64") {
-        Some(m) => (m, true),
-        None => (header, false),
-    };
-    let mime = (!mime.is_empty()).then(|| mime.to_string());
-    if !is_base64 {
-        return Some(Ok((mime, percent_decode(payload))));
+    // The media type is not needed: buffers are bytes and images are recognised by content.
+    if !header.ends_with(";base64") {
+        return Some(Ok(percent_decode(payload)));
     }
     Some(
         base64::engine::general_purpose::STANDARD
             .decode(payload.trim())
-            .map(|bytes| (mime, bytes))
             .map_err(|e| format!("data URI is not valid base64: {e}")),
     )
 }
@@ -570,7 +565,7 @@ impl<'a> Loader<'a> {
                     bin.to_vec()
                 }
                 gltf::buffer::Source::Uri(uri) => match decode_data_uri(uri) {
-                    Some(Ok((_, bytes))) => bytes,
+                    Some(Ok(bytes)) => bytes,
                     Some(Err(e)) => return Err(data_err(format!("{what}: {e}"))),
                     None => {
                         let path = self.resolve(uri, &what)?;
@@ -926,7 +921,8 @@ fn is_degenerate(a: Vec3, b: Vec3, c: Vec3) -> bool {
         .length_squared()
         .max((c - a).length_squared())
         .max((c - b).length_squared());
-    !(twice_area > 1e-7 * longest2)
+    let has_area = twice_area > 1e-7 * longest2;
+    !has_area
 }
 
 /// The first non-finite value in `values`, as (element index, value).
@@ -1102,7 +1098,8 @@ impl Loader<'_> {
                 }
                 if let Some(&slot) = slot_of_mesh.get(&mesh.index()) {
                     let det = world.determinant();
-                    if emissive_mesh[slot as usize] && !(det.abs() > 0.0) {
+                    let invertible = det.abs() > 0.0;
+                    if emissive_mesh[slot as usize] && !invertible {
                         return Err(data_err(format!(
                             "{label} places emissive mesh \"{}\" with a singular transform (zero-area emitters)",
                             scene.meshes[slot as usize].name
@@ -1147,7 +1144,8 @@ impl Loader<'_> {
                         "camera \"{name}\": yfov {yfov} is outside (0, π)"
                     )));
                 }
-                if !(world.determinant().abs() > 0.0) {
+                let invertible = world.determinant().abs() > 0.0;
+                if !invertible {
                     return Err(data_err(format!(
                         "camera \"{name}\" on {label} has a singular transform"
                     )));
@@ -1315,7 +1313,8 @@ fn node_local_transform(node: &gltf::Node) -> Res<Mat4> {
                     "node {n}: translation, rotation or scale is not finite"
                 )));
             }
-            if !(q.length() > 1e-6) {
+            let has_length = q.length() > 1e-6;
+            if !has_length {
                 return Err(data_err(format!(
                     "node {n}: rotation quaternion {rotation:?} has zero length"
                 )));
@@ -1551,7 +1550,7 @@ impl Loader<'_> {
                 if let Some(decoded) = decode_data_uri(uri) {
                     let label = format!("image {i}");
                     return decoded
-                        .map(|(_, bytes)| (bytes, label.clone()))
+                        .map(|bytes| (bytes, label.clone()))
                         .map_err(|e| problem(Kind::Image, format!("{label}: {e}")));
                 }
                 let what = format!("image {i}");
@@ -1573,7 +1572,7 @@ impl Loader<'_> {
         let mut textures = Vec::new();
         for texture in self.doc.textures() {
             let image = texture.source();
-            if !decoded.contains_key(&image.index()) {
+            if let std::collections::hash_map::Entry::Vacant(slot) = decoded.entry(image.index()) {
                 let (bytes, label) = self.image_bytes(&image)?;
                 let (w, h, texels) = decode_image(&bytes, &label)?;
                 let name = image
@@ -1586,7 +1585,7 @@ impl Loader<'_> {
                         _ => None,
                     })
                     .unwrap_or_else(|| format!("image{}", image.index()));
-                decoded.insert(image.index(), (w, h, texels, name));
+                slot.insert((w, h, texels, name));
             }
             let (width, height, texels, image_name) = &decoded[&image.index()];
             let sampler = texture.sampler();
@@ -1767,7 +1766,7 @@ impl Loader<'_> {
         }
         // Zero-length normals get the area-weighted normal of the triangles around them.
         if let Some(normals) = normals.as_mut() {
-            if normals.iter().any(|n| *n == Vec3::ZERO) {
+            if normals.contains(&Vec3::ZERO) {
                 let mut sum = vec![Vec3::ZERO; vertex_count];
                 for tri in &tris {
                     let [a, b, c] = tri.map(|v| positions[v as usize]);

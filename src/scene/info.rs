@@ -101,3 +101,43 @@ pub fn report(scene: &Scene, label: &str) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn report_counts_the_fixture_scene() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/loader/scene.gltf");
+        let scene = crate::scene::load(&path).expect("fixture loads");
+        let text = report(&scene, "scene.gltf");
+        for line in [
+            "scene: scene.gltf",
+            "meshes: 2",
+            "instances: 3",
+            // Quad (3 triangles) twice, Lamp (1 triangle) once.
+            "world triangles: 7",
+            "emissive world triangles: 1",
+            "punctual lights: 3 (point 1, spot 1, directional 1)",
+            "materials: 3",
+            "textures: 1",
+            "cameras: 1 (\"MainCam\")",
+            "problems found (2):",
+            "  - mesh \"Quad\": 1 zero-area triangle dropped",
+        ] {
+            assert!(
+                text.lines().any(|l| l == line),
+                "expected the line {line:?} in the report:\n{text}"
+            );
+        }
+    }
+
+    #[test]
+    fn empty_scene_reports_no_problems() {
+        let text = report(&Scene::default(), "empty");
+        assert!(text.contains("problems: none"), "{text}");
+        assert!(text.contains("bounds: empty"), "{text}");
+        assert!(text.contains("cameras: 0"), "{text}");
+    }
+}
