@@ -162,12 +162,14 @@ impl MeshBuilder {
         Self::with_capacity(name, 0, 0)
     }
 
+    /// A builder with room for `vertices` positions and normals and `triangles` triangles (uvs
+    /// grow on demand: meshes built with [`MeshBuilder::vertex_without_uv`] have none).
     fn with_capacity(name: &str, vertices: usize, triangles: usize) -> Self {
         MeshBuilder {
             name: name.to_string(),
             positions: Vec::with_capacity(vertices),
             normals: Vec::with_capacity(vertices),
-            uvs: Vec::with_capacity(vertices),
+            uvs: Vec::new(),
             indices: Vec::with_capacity(triangles),
             material_of_triangle: Vec::with_capacity(triangles),
         }
@@ -178,6 +180,15 @@ impl MeshBuilder {
         self.positions.push(p);
         self.normals.push(n);
         self.uvs.push(uv);
+        i
+    }
+
+    /// A vertex of a mesh without texture coordinates (the builder then holds no uvs).
+    fn vertex_without_uv(&mut self, p: Vec3, n: Vec3) -> u32 {
+        debug_assert!(self.uvs.is_empty());
+        let i = self.positions.len() as u32;
+        self.positions.push(p);
+        self.normals.push(n);
         i
     }
 
@@ -268,12 +279,14 @@ impl MeshBuilder {
     }
 
     fn finish(self) -> Mesh {
+        let n = self.positions.len();
+        debug_assert!(self.uvs.is_empty() || self.uvs.len() == n);
         Mesh {
             name: self.name,
             positions: self.positions,
             normals: Some(self.normals),
             tangents: None,
-            uvs: [Some(self.uvs), None],
+            uvs: [(self.uvs.len() == n).then_some(self.uvs), None],
             indices: self.indices,
             material_of_triangle: self.material_of_triangle,
         }
@@ -299,10 +312,38 @@ impl OrientedBox {
         )
     }
 
-    /// True when `p` is inside the box grown by `margin`.
-    fn contains(&self, p: Vec3, margin: f32) -> bool {
-        let local = Quat::from_rotation_y(-self.yaw) * (p - self.center);
-        local.abs().cmple(self.half + Vec3::splat(margin)).all()
+    /// The box grown by `margin`, prepared for many point tests.
+    fn grown(&self, margin: f32) -> GrownBox {
+        let (sin, cos) = self.yaw.sin_cos();
+        GrownBox {
+            center: self.center,
+            half: self.half + Vec3::splat(margin),
+            cos,
+            sin,
+        }
+    }
+}
+
+/// An [`OrientedBox`] grown by a margin, with its rotation precomputed.
+#[derive(Clone, Copy, Debug)]
+struct GrownBox {
+    center: Vec3,
+    half: Vec3,
+    cos: f32,
+    sin: f32,
+}
+
+impl GrownBox {
+    /// True when `p` is inside.
+    fn contains(&self, p: Vec3) -> bool {
+        let d = p - self.center;
+        if d.y.abs() > self.half.y {
+            return false;
+        }
+        // Rotate by −yaw about +Y into the box frame.
+        let x = self.cos * d.x - self.sin * d.z;
+        let z = self.sin * d.x + self.cos * d.z;
+        x.abs() <= self.half.x && z.abs() <= self.half.z
     }
 }
 
@@ -612,10 +653,11 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
     let (lo, hi) = (Vec3::new(-14.0, 0.3, -14.0), Vec3::new(14.0, 6.0, 14.0));
     // Σ π·A·(relative radiance): the power at relative radiance 1 per unit luminance.
     let mut weighted_area = 0f64;
+    let keep_out: Vec<GrownBox> = boxes.iter().map(|b| b.grown(radius)).collect();
     for _ in 0..n {
         let mut center = uniform_in(&mut rng, lo, hi);
         for _ in 0..32 {
-            if !boxes.iter().any(|b| b.contains(center, radius)) {
+            if !keep_out.iter().any(|b| b.contains(center)) {
                 break;
             }
             center = uniform_in(&mut rng, lo, hi);
@@ -639,9 +681,9 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
                 .cross(corners[2] - corners[0])
                 .length();
         weighted_area += f64::from(PI * area * level);
-        let i0 = lights.vertex(corners[0], normal, Vec2::ZERO);
-        let i1 = lights.vertex(corners[1], normal, Vec2::ZERO);
-        let i2 = lights.vertex(corners[2], normal, Vec2::ZERO);
+        let i0 = lights.vertex_without_uv(corners[0], normal);
+        let i1 = lights.vertex_without_uv(corners[1], normal);
+        let i2 = lights.vertex_without_uv(corners[2], normal);
         lights.triangle([i0, i1, i2], material);
     }
     let scale = if weighted_area > 0.0 {
@@ -650,9 +692,9 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
         1.0
     };
     palette.push_materials(&mut scene.materials, "light", scale);
-    let mut lights = lights.finish();
-    lights.uvs = [None, None];
-    add_static(&mut scene, lights);
+    if n > 0 {
+        add_static(&mut scene, lights.finish());
+    }
 
     scene.cameras.push(look_at(
         "overview",

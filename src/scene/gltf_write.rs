@@ -20,7 +20,8 @@
 //! - textures: one PNG image and sampler each (8-bit RGBA when every texel is an exact 8-bit
 //!   value, 16-bit otherwise, so no precision is lost).
 //!
-//! Nodes are written instances first, then cameras, then lights, which is the order the loader
+//! Meshes without triangles, and their instances, are left out (glTF has no empty primitive;
+//! the loader would skip them too). Nodes are written instances first, then cameras, then lights, which is the order the loader
 //! returns them in. `extensionsUsed` lists the extensions actually used; none is required.
 
 use std::collections::BTreeMap;
@@ -368,8 +369,8 @@ struct Document {
     extensions: std::collections::BTreeSet<&'static str>,
     /// Root nodes in order.
     nodes: Vec<json::Index<json::Node>>,
-    /// glTF mesh of each scene mesh.
-    meshes: Vec<json::Index<json::Mesh>>,
+    /// glTF mesh of each scene mesh (`None` for meshes without triangles).
+    meshes: Vec<Option<json::Index<json::Mesh>>>,
     /// KHR_texture_transform of normal textures: (material, offset, rotation, scale).
     normal_transforms: Vec<(usize, [f32; 2], f32, [f32; 2])>,
 }
@@ -522,7 +523,12 @@ impl Document {
     }
 
     /// Writes `mesh` as a glTF mesh with one primitive per material.
+    /// A mesh without triangles is not written (glTF has no empty primitive).
     fn push_mesh(&mut self, mesh: &Mesh) {
+        if mesh.indices.is_empty() {
+            self.meshes.push(None);
+            return;
+        }
         let primitive = |attributes, indices, material: u32| json::mesh::Primitive {
             attributes,
             extensions: None,
@@ -576,22 +582,6 @@ impl Document {
                 start = end;
             }
         }
-        // A mesh without triangles still gets a (primitive-less) slot so indices stay aligned;
-        // glTF requires at least one primitive, so give it an empty point primitive instead.
-        if primitives.is_empty() {
-            let positions = self.vec3_accessor(&[], false);
-            let mut attributes = BTreeMap::new();
-            attributes.insert(Checked::Valid(json::mesh::Semantic::Positions), positions);
-            primitives.push(json::mesh::Primitive {
-                attributes,
-                extensions: None,
-                extras: Default::default(),
-                indices: None,
-                material: None,
-                mode: Checked::Valid(json::mesh::Mode::Points),
-                targets: None,
-            });
-        }
         let index = self.root.push(json::Mesh {
             extensions: None,
             extras: Default::default(),
@@ -599,7 +589,7 @@ impl Document {
             primitives,
             weights: None,
         });
-        self.meshes.push(index);
+        self.meshes.push(Some(index));
     }
 
     /// A root node.
@@ -608,9 +598,13 @@ impl Document {
         self.nodes.push(index);
     }
 
+    /// A node placing the instance's mesh; instances of meshes without triangles are left out.
     fn push_instance(&mut self, inst: &Instance) {
+        let Some(mesh) = self.meshes[inst.mesh as usize] else {
+            return;
+        };
         self.push_node(json::Node {
-            mesh: Some(self.meshes[inst.mesh as usize]),
+            mesh: Some(mesh),
             matrix: Some(Mat4::from(inst.world_from_object).to_cols_array()),
             name: Some(inst.name.clone()),
             ..Default::default()
@@ -1359,6 +1353,27 @@ mod tests {
             write_gltf(&generate::cornell_box(), &missing),
             Err(WriteError::Io { .. })
         ));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn meshes_without_triangles_are_left_out() {
+        let expected = generate::cornell_box();
+        let mut scene = expected.clone();
+        scene.meshes.push(Mesh {
+            name: "empty".to_string(),
+            ..Mesh::default()
+        });
+        scene.instances.push(Instance {
+            mesh: (scene.meshes.len() - 1) as u32,
+            world_from_object: Affine3A::IDENTITY,
+            name: "nothing".to_string(),
+        });
+        let dir = scratch("empty");
+        let path = dir.join("empty.glb");
+        write_gltf(&scene, &path).expect("write");
+        let loaded = load(&path).expect("load");
+        assert_same_scene("empty", &expected, &loaded);
         std::fs::remove_dir_all(&dir).ok();
     }
 
