@@ -19,11 +19,16 @@ fn from_prefix(prefix: &Path) -> Option<Found> {
     for major in [4, 3] {
         let inc = prefix.join("include");
         if inc.join(format!("embree{major}/rtcore.h")).is_file() {
-            let lib_dirs = ["lib", "lib64", "lib/x86_64-linux-gnu", "lib/aarch64-linux-gnu"]
-                .iter()
-                .map(|d| prefix.join(d))
-                .filter(|d| d.is_dir())
-                .collect();
+            let lib_dirs = [
+                "lib",
+                "lib64",
+                "lib/x86_64-linux-gnu",
+                "lib/aarch64-linux-gnu",
+            ]
+            .iter()
+            .map(|d| prefix.join(d))
+            .filter(|d| d.is_dir())
+            .collect();
             return Some(Found {
                 major,
                 include_dirs: vec![inc],

@@ -9,6 +9,7 @@
 //! - [`integrators`]: the reference path tracer and the render loop.
 //! - [`film`]: the film, EXR and PNG output, AOVs, image comparison.
 
+pub mod capi;
 pub mod embree;
 pub mod film;
 pub mod integrators;

@@ -171,3 +171,158 @@ impl<'w> PathTracer<'w> {
         PathResult { sample, rays }
     }
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::materials::Material;
+    use crate::scene::{Instance, Mesh, Scene};
+    use glam::{Affine3A, Vec4};
+
+    /// A Lambertian material (specular 0 is exactly base_color/π) with an emission.
+    pub(crate) fn lambert(rho: f32, emission: f32) -> Material {
+        Material {
+            name: "lambert".into(),
+            base_color: Vec4::new(rho, rho, rho, 1.0),
+            metallic: 0.0,
+            roughness: 1.0,
+            specular: 0.0,
+            emissive: Vec3::splat(emission),
+            ..Material::default()
+        }
+    }
+
+    /// Two triangles of the quad `corner, corner+a, corner+a+b, corner+b` (front face along a×b).
+    pub(crate) fn quad(mesh: &mut Mesh, corner: Vec3, a: Vec3, b: Vec3, material: u32) {
+        let base = mesh.positions.len() as u32;
+        mesh.positions
+            .extend([corner, corner + a, corner + a + b, corner + b]);
+        mesh.indices
+            .extend([[base, base + 1, base + 2], [base, base + 2, base + 3]]);
+        mesh.material_of_triangle.extend([material, material]);
+    }
+
+    pub(crate) fn one_instance(mesh: Mesh, materials: Vec<Material>) -> Scene {
+        Scene {
+            meshes: vec![mesh],
+            instances: vec![Instance {
+                mesh: 0,
+                world_from_object: Affine3A::IDENTITY,
+                name: "i".into(),
+            }],
+            materials,
+            ..Scene::default()
+        }
+    }
+
+    /// Mean and standard error of `n` one-path estimates (luminance-free: the green channel).
+    fn estimate(tracer: &PathTracer, ray: Ray, n: u32, seed: u64) -> (f64, f64) {
+        let (mut s, mut s2) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            let mut rng = Rng::for_key(seed, &[i as u64]);
+            let v = tracer.li(ray, &mut rng).sample.radiance.y as f64;
+            s += v;
+            s2 += v * v;
+        }
+        let mean = s / n as f64;
+        let var = (s2 / n as f64 - mean * mean).max(0.0);
+        (mean, (var / n as f64).sqrt())
+    }
+
+    /// View factor from a differential area to a parallel rectangle `a × b` at height `h` whose
+    /// corner lies on the area's normal (Howell's catalogue, configuration B-3).
+    fn view_factor_corner(a: f64, b: f64, h: f64) -> f64 {
+        let (x, y) = (a / h, b / h);
+        let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+        (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
+    }
+
+    /// Diffuse floor (albedo ρ) under a parallel emissive square (radiance Le) facing it: the
+    /// reflected radiance at the floor point under the square's centre is exactly ρ·Le·F, F the
+    /// point-to-square view factor. Max depth 1 (direct light only), both light samplers.
+    #[test]
+    fn floor_under_square_matches_view_factor() {
+        let (rho, le, side, h) = (0.7f32, 3.0f32, 1.0f32, 0.8f32);
+        let mut mesh = Mesh::default();
+        // Floor: big quad at z = 0 facing +z (material 0).
+        quad(
+            &mut mesh,
+            Vec3::new(-5.0, -5.0, 0.0),
+            Vec3::X * 10.0,
+            Vec3::Y * 10.0,
+            0,
+        );
+        // Emitter: square at z = h facing -z (a×b = Y×X = -Z), material 1.
+        let c = Vec3::new(-0.5 * side, -0.5 * side, h);
+        quad(&mut mesh, c, Vec3::Y * side, Vec3::X * side, 1);
+        let scene = one_instance(mesh, vec![lambert(rho, 0.0), lambert(0.0, le)]);
+        let world = World::new(scene).expect("world");
+        let f = 4.0 * view_factor_corner(0.5 * side as f64, 0.5 * side as f64, h as f64);
+        let expected = rho as f64 * le as f64 * f;
+        for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+            let tracer = PathTracer::new(
+                &world,
+                PathSettings {
+                    max_depth: 1,
+                    light_sampler: kind,
+                    ..PathSettings::default()
+                },
+            );
+            let ray = Ray::new(Vec3::new(0.0, 0.0, 0.5 * h), Vec3::NEG_Z, f32::INFINITY);
+            let (mean, se) = estimate(&tracer, ray, 400_000, 11);
+            // Precision: the standard error must be small enough to expose a 1% bias at 4 σ.
+            assert!(
+                se < 0.0025 * expected,
+                "too noisy to catch 1%: se {se}, expected {expected}"
+            );
+            let z = (mean - expected) / se;
+            assert!(
+                z.abs() < 4.0,
+                "{kind:?}: expected ρ·Le·F = {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
+            );
+        }
+    }
+
+    /// Furnace: inside a closed box whose walls all emit Le and reflect ρ (Lambertian), the
+    /// radiance along any ray with max depth D is Le · Σ_{k=0..D} ρ^k (Russian roulette on).
+    #[test]
+    fn furnace_box_sums_the_neumann_series() {
+        let (rho, le) = (0.6f32, 0.5f32);
+        let mut mesh = Mesh::default();
+        let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
+        let o = Vec3::splat(-1.0);
+        // Six faces, each wound so its front face points into the box.
+        quad(&mut mesh, o, y, x, 0); // z = -1, normal +z
+        quad(&mut mesh, o + z, x, y, 0); // z = +1, normal -z
+        quad(&mut mesh, o, x, z, 0); // y = -1, normal +y
+        quad(&mut mesh, o + y, z, x, 0); // y = +1, normal -y
+        quad(&mut mesh, o, z, y, 0); // x = -1, normal +x
+        quad(&mut mesh, o + x, y, z, 0); // x = +1, normal -x
+        let scene = one_instance(mesh, vec![lambert(rho, le)]);
+        let world = World::new(scene).expect("world");
+        for depth in [1u32, 5, 40] {
+            let tracer = PathTracer::new(
+                &world,
+                PathSettings {
+                    max_depth: depth,
+                    ..PathSettings::default()
+                },
+            );
+            let expected: f64 = (0..=depth)
+                .map(|k| le as f64 * (rho as f64).powi(k as i32))
+                .sum();
+            let ray = Ray::new(
+                Vec3::new(0.1, -0.2, 0.05),
+                Vec3::new(0.3, 0.5, -0.8).normalize(),
+                f32::INFINITY,
+            );
+            let (mean, se) = estimate(&tracer, ray, 200_000, 5 + depth as u64);
+            assert!(se < 0.0025 * expected, "too noisy: se {se}");
+            let z = (mean - expected) / se;
+            assert!(
+                z.abs() < 4.0,
+                "max depth {depth}: expected {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
+            );
+        }
+    }
+}

@@ -12,6 +12,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 
 use super::path::{PathSettings, PathTracer};
+use super::restir_di::{RestirDi, RestirDiSettings};
 use crate::embree::Ray;
 use crate::film::{AovSet, Film, FilmError, Image};
 use crate::sampling::Rng;
@@ -23,6 +24,8 @@ use crate::world::World;
 pub enum IntegratorSettings {
     /// The reference path tracer.
     Path(PathSettings),
+    /// ReSTIR DI (direct lighting by spatiotemporal reservoir resampling).
+    RestirDi(RestirDiSettings),
 }
 
 impl Default for IntegratorSettings {
@@ -116,9 +119,12 @@ pub struct RenderOutput {
     pub stats: RenderStats,
 }
 
-/// One iteration of an integrator over the whole film; returns the rays it traced.
-trait Iterate: Sync {
-    fn iterate(&self, settings: &RenderSettings, iteration: u32, film: &mut Film) -> u64;
+/// One iteration ("frame") of an integrator over the whole film. Integrators with state across
+/// iterations (ReSTIR's temporal reservoirs) keep it in `self`.
+pub(crate) trait Iterate {
+    /// Renders iteration `iteration` (0, 1, 2, ...) into `film`, on the current rayon pool;
+    /// returns the rays it traced.
+    fn iterate(&mut self, settings: &RenderSettings, iteration: u32, film: &mut Film) -> u64;
 }
 
 /// Film position of a jittered sample in pixel (x, y) and the camera ray through it.
@@ -135,7 +141,8 @@ pub fn pixel_rng(seed: u64, width: u32, x: u32, y: u32, iteration: u32) -> Rng {
 }
 
 impl Iterate for PathTracer<'_> {
-    fn iterate(&self, s: &RenderSettings, iteration: u32, film: &mut Film) -> u64 {
+    fn iterate(&mut self, s: &RenderSettings, iteration: u32, film: &mut Film) -> u64 {
+        let tracer: &PathTracer = self;
         let rays = AtomicU64::new(0);
         film.rows_mut().for_each(|mut row| {
             let y = row.y();
@@ -143,7 +150,7 @@ impl Iterate for PathTracer<'_> {
             for x in 0..row.width() {
                 let mut rng = pixel_rng(s.seed, s.width, x, y, iteration);
                 let ray = camera_ray(&s.camera, x, y, s.width, s.height, &mut rng);
-                let r = self.li(ray, &mut rng);
+                let r = tracer.li(ray, &mut rng);
                 row_rays += r.rays;
                 row.add_sample(x, &r.sample);
             }
@@ -175,8 +182,9 @@ pub fn render(
             threads: settings.threads,
             message: e.to_string(),
         })?;
-    let integrator: Box<dyn Iterate> = match &settings.integrator {
+    let mut integrator: Box<dyn Iterate + Send + '_> = match &settings.integrator {
         IntegratorSettings::Path(p) => Box::new(PathTracer::new(world, p.clone())),
+        IntegratorSettings::RestirDi(r) => Box::new(RestirDi::new(world, r.clone())),
     };
     let start = Instant::now();
     let mut stats = RenderStats::default();

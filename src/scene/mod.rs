@@ -5,13 +5,13 @@
 //! into the acceleration structure once.
 
 pub mod camera;
-pub mod gltf;
-pub mod info;
 pub mod generate;
+pub mod gltf;
 pub mod gltf_write;
+pub mod info;
 
-pub use camera::Camera;
 pub use self::gltf::{load, load_from_slice, LoadError};
+pub use camera::{select_camera, Camera, CameraError};
 
 use glam::{Affine3A, Vec2, Vec3, Vec4};
 

@@ -1,0 +1,202 @@
+//! The command line as a user meets it: bad input gives one error line and exit code 2, never
+//! a panic; a small render writes its files and summary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn restir(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_restir"))
+        .args(args)
+        .output()
+        .expect("running restir")
+}
+
+fn data(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn out_dir(test: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(test);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Exit code 2, exactly one line on stderr starting `error:` and containing each of `needles`,
+/// and no panic.
+fn assert_one_line_error(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "exit code; stderr: {stderr}");
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| !l.starts_with("warning:"))
+        .collect();
+    assert_eq!(lines.len(), 1, "one error line expected, got: {stderr}");
+    assert!(lines[0].starts_with("error: "), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    for n in needles {
+        assert!(
+            lines[0].contains(n),
+            "error line should mention `{n}`: {}",
+            lines[0]
+        );
+    }
+}
+
+#[test]
+fn bad_scenes_give_one_error_line_and_exit_2() {
+    let dir = out_dir("bad_scenes");
+    let out = dir.join("x.exr").display().to_string();
+    let cases: [(&str, &[&str]); 5] = [
+        ("bad/truncated.glb", &["truncated.glb", "truncated"]),
+        (
+            "bad/accessor_out_of_range.gltf",
+            &["accessor_out_of_range.gltf", "accessor 0"],
+        ),
+        (
+            "bad/missing_texture.gltf",
+            &["missing_texture.gltf", "missing_wood.png"],
+        ),
+        (
+            "bad/nan_vertices.gltf",
+            &["nan_vertices.gltf", "non-finite"],
+        ),
+        (
+            "bad/zero_area_emitter.gltf",
+            &["zero_area_emitter.gltf", "zero area"],
+        ),
+    ];
+    for (file, needles) in cases {
+        let path = data(file);
+        let r = restir(&[
+            "render", &path, "-o", &out, "--width", "8", "--height", "8", "--spp", "1",
+        ]);
+        assert_one_line_error(&r, needles);
+        let i = restir(&["info", &path]);
+        assert_one_line_error(&i, needles);
+    }
+}
+
+#[test]
+fn missing_file_and_absurd_sizes_are_errors() {
+    let dir = out_dir("bad_args");
+    let out = dir.join("x.exr").display().to_string();
+    let r = restir(&["render", "no/such/scene.glb", "-o", &out]);
+    assert_one_line_error(&r, &["no/such/scene.glb"]);
+    let r = restir(&["render", "-o", &out, "--width", "100000000"]);
+    assert_one_line_error(&r, &["--width", "100000000"]);
+    let r = restir(&["render", "-o", &out, "--height", "0"]);
+    assert_one_line_error(&r, &["--height"]);
+    let r = restir(&["render", "-o", &out, "--spp", "0"]);
+    assert_one_line_error(&r, &["--spp"]);
+    let r = restir(&["render", "-o", &out, "--time", "-1"]);
+    assert_one_line_error(&r, &["--time"]);
+    let r = restir(&["render", "-o", &out, "--camera", "nope"]);
+    assert_one_line_error(&r, &["nope"]);
+    let r = restir(&["render", "-o", &out, "--aov", "albedo,bogus"]);
+    assert_eq!(
+        r.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(String::from_utf8_lossy(&r.stderr).contains("bogus"));
+}
+
+#[test]
+fn default_scene_renders_exr_png_and_summary() {
+    let dir = out_dir("default_scene");
+    let exr = dir.join("default.exr");
+    let r = restir(&[
+        "render",
+        "-o",
+        exr.to_str().unwrap(),
+        "--width",
+        "32",
+        "--height",
+        "18",
+        "--spp",
+        "2",
+        "--png",
+        "--aov",
+        "albedo,normal,depth",
+    ]);
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(
+        stdout.contains("32x18") && stdout.contains("rays/s"),
+        "{stdout}"
+    );
+    let (w, h, rgb) = restir::film::read_exr_rgb(&exr).expect("EXR readable");
+    assert_eq!((w, h), (32, 18));
+    let mean: f64 = rgb
+        .iter()
+        .map(|p| (p[0] + p[1] + p[2]) as f64 / 3.0)
+        .sum::<f64>()
+        / rgb.len() as f64;
+    assert!(
+        mean > 0.01 && mean.is_finite(),
+        "the default scene should be lit: mean {mean}"
+    );
+    assert!(dir.join("default.png").is_file());
+    // Comparing against itself: zero error.
+    let r2 = restir(&[
+        "render",
+        "-o",
+        dir.join("again.exr").to_str().unwrap(),
+        "--width",
+        "32",
+        "--height",
+        "18",
+        "--spp",
+        "2",
+        "--ref",
+        exr.to_str().unwrap(),
+    ]);
+    let s2 = String::from_utf8_lossy(&r2.stdout);
+    assert!(
+        r2.status.success(),
+        "{}",
+        String::from_utf8_lossy(&r2.stderr)
+    );
+    assert!(
+        s2.contains("RMSE 0.000000e0"),
+        "same seed, same image: {s2}"
+    );
+}
+
+#[test]
+fn same_seed_same_image_for_any_thread_count() {
+    let dir = out_dir("threads");
+    let mut images = Vec::new();
+    for t in ["1", "2", "3"] {
+        let p = dir.join(format!("t{t}.exr"));
+        let r = restir(&[
+            "render",
+            "-o",
+            p.to_str().unwrap(),
+            "--width",
+            "24",
+            "--height",
+            "16",
+            "--spp",
+            "3",
+            "--threads",
+            t,
+            "--seed",
+            "9",
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        images.push(restir::film::read_exr_rgb(&p).expect("EXR").2);
+    }
+    let bits = |v: &Vec<[f32; 3]>| {
+        v.iter()
+            .flat_map(|p| p.map(f32::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&images[0]), bits(&images[1]));
+    assert_eq!(bits(&images[0]), bits(&images[2]));
+}
