@@ -293,4 +293,117 @@ mod tests {
             plain.emissive
         );
     }
+
+    fn one_texel(name: &str, texel: Vec4) -> Texture {
+        Texture::new(name, 1, 1, vec![texel]).unwrap()
+    }
+
+    #[test]
+    fn resolve_multiplies_textures_into_factors() {
+        let textures = vec![
+            one_texel("base", Vec4::new(0.5, 1.0, 0.0, 0.25)),
+            one_texel("mr", Vec4::new(0.9, 0.5, 0.25, 1.0)),
+            one_texel("spec", Vec4::new(0.1, 0.1, 0.1, 0.5)),
+            one_texel("spec color", Vec4::new(0.5, 0.5, 1.0, 1.0)),
+        ];
+        let m = Material {
+            base_color: Vec4::new(0.8, 0.6, 0.4, 0.8),
+            base_color_texture: Some(TextureRef::new(0)),
+            metallic: 0.8,
+            roughness: 0.6,
+            metallic_roughness_texture: Some(TextureRef::new(1)),
+            specular: 0.9,
+            specular_texture: Some(TextureRef::new(2)),
+            specular_color: Vec3::new(2.0, 1.0, 1.0),
+            specular_color_texture: Some(TextureRef::new(3)),
+            ..Material::default()
+        };
+        let p = m.resolve(&textures, &[Vec2::ZERO; 2]);
+        let d = srgb_to_linear(0.5);
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-6;
+        assert!(
+            (p.base_color - Vec3::new(0.8 * d, 0.6, 0.0))
+                .abs()
+                .max_element()
+                < 1e-6,
+            "base colour {}",
+            p.base_color
+        );
+        assert!(close(p.opacity, 0.2), "opacity {}", p.opacity);
+        assert!(close(p.roughness, 0.3), "roughness (G) {}", p.roughness);
+        assert!(close(p.metallic, 0.2), "metallic (B) {}", p.metallic);
+        assert!(close(p.specular, 0.45), "specular (A) {}", p.specular);
+        assert!(
+            (p.specular_color - Vec3::new(2.0 * d, d, 1.0))
+                .abs()
+                .max_element()
+                < 1e-6,
+            "specular colour {}",
+            p.specular_color
+        );
+        // Factors alone, clamped into range (NaN to 0).
+        let plain = Material {
+            roughness: 1.5,
+            metallic: f32::NAN,
+            ..Material::default()
+        };
+        let p = plain.resolve(&[], &[Vec2::ZERO; 2]);
+        assert_eq!((p.roughness, p.metallic), (1.0, 0.0));
+        assert_eq!(p.base_color, Vec3::ONE);
+    }
+
+    #[test]
+    fn normal_mapping_uses_tangent_frame() {
+        let n = Vec3::Z;
+        let tangent = Vec4::new(1.0, 0.0, 0.3, 1.0); // not orthogonal to n: re-orthogonalised
+        let uvs = [Vec2::ZERO; 2];
+        let flat = vec![one_texel("flat", Vec4::new(0.5, 0.5, 1.0, 1.0))];
+        let mut m = Material::default();
+        assert_eq!(
+            m.perturb_normal(&flat, &uvs, n, tangent),
+            n,
+            "no normal texture"
+        );
+        m.normal_texture = Some(TextureRef::new(0));
+        let got = m.perturb_normal(&flat, &uvs, n, tangent);
+        assert!(
+            (got - n).length() < 1e-6,
+            "flat map: expected {n}, got {got}"
+        );
+        // (1, 0.5, 0.5) encodes +T; (0.5, 1, 0.5) encodes +B = w · n × T.
+        let along_t = vec![one_texel("t", Vec4::new(1.0, 0.5, 0.5, 1.0))];
+        let got = m.perturb_normal(&along_t, &uvs, n, tangent);
+        assert!(
+            (got - Vec3::X).length() < 1e-5,
+            "expected +T = {}, got {got}",
+            Vec3::X
+        );
+        let along_b = vec![one_texel("b", Vec4::new(0.5, 1.0, 0.5, 1.0))];
+        let got = m.perturb_normal(&along_b, &uvs, n, tangent);
+        assert!(
+            (got - Vec3::Y).length() < 1e-5,
+            "expected +B = {}, got {got}",
+            Vec3::Y
+        );
+        let got = m.perturb_normal(&along_b, &uvs, n, tangent * Vec4::new(1.0, 1.0, 1.0, -1.0));
+        assert!(
+            (got + Vec3::Y).length() < 1e-5,
+            "w = -1: expected -Y, got {got}"
+        );
+        // normal_scale scales x and y: (0.75, 0.5, 1) with scale 2 is the 45° normal (1, 0, 1).
+        m.normal_scale = 2.0;
+        let half = vec![one_texel("h", Vec4::new(0.75, 0.5, 1.0, 1.0))];
+        let got = m.perturb_normal(&half, &uvs, n, tangent);
+        let want = Vec3::new(1.0, 0.0, 1.0).normalize();
+        assert!(
+            (got - want).length() < 1e-5,
+            "scaled: expected {want}, got {got}"
+        );
+        // A degenerate tangent still gives a unit normal; a zero map result keeps n.
+        let got = m.perturb_normal(&half, &uvs, n, Vec4::ZERO);
+        assert!((got.length() - 1.0).abs() < 1e-5 && (got.dot(n) - want.z).abs() < 1e-5);
+        m.normal_scale = 1.0;
+        let zero = vec![one_texel("z", Vec4::new(0.5, 0.5, 0.5, 1.0))];
+        assert_eq!(m.perturb_normal(&zero, &uvs, n, tangent), n);
+    }
 }
