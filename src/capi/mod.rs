@@ -2,14 +2,14 @@
 //! `_new`/`_free` pairs, a `#[repr(C)]` result enum with stable values, every exported body
 //! inside a panic boundary, and out-parameters written only on success.
 //!
-//! - [`restir_context`]: holds the last error message of the calls made with it.
-//! - [`restir_scene`]: a scene made ready to render (loaded from a glTF file or buffer, or
-//!   built from arrays); see [`scene`].
-//! - [`restir_render_settings`]: size, budget, seed, integrator; see [`render`].
+//! - `restir_context`: holds the last error message of the calls made with it.
+//! - `restir_scene`: a scene made ready to render (loaded from a glTF file or buffer, or
+//!   built from arrays); see `scene`.
+//! - `restir_render_settings`: size, budget, seed, integrator; see `render`.
 //!
-//! Every function that can fail returns a [`restir_result`] and, when given a context, stores a
-//! one-line message there ([`restir_context_last_error`]). A panic inside the library is caught
-//! at the boundary and reported as [`restir_result::RESTIR_PANIC`] with its message.
+//! Every function that can fail returns a `restir_result` and, when given a context, stores a
+//! one-line message there (`restir_context_last_error`). A panic inside the library is caught
+//! at the boundary and reported as `restir_result::RESTIR_PANIC` with its message.
 
 #![allow(non_camel_case_types)]
 
@@ -99,7 +99,7 @@ impl restir_result {
     }
 }
 
-/// Why a C API call failed; each variant maps to one [`restir_result`].
+/// Why a C API call failed; each variant maps to one `restir_result`.
 #[derive(Debug, thiserror::Error)]
 pub enum CapiError {
     /// A required pointer was NULL.
@@ -161,7 +161,7 @@ impl CapiError {
 }
 
 /// A library context: holds the message of the last failed call made with it. Create with
-/// [`restir_context_new`], free with [`restir_context_free`].
+/// `restir_context_new`, free with `restir_context_free`.
 pub struct restir_context {
     /// The last error message ("" after a successful call).
     last_error: Mutex<CString>,
@@ -220,8 +220,8 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// The panic boundary of every fallible exported function: runs `body`, maps its error to a
-/// code, turns a panic into [`restir_result::RESTIR_PANIC`], and records the message (or ""
-/// on success) in the context. A NULL context gives [`restir_result::RESTIR_NULL_ARGUMENT`]
+/// code, turns a panic into `restir_result::RESTIR_PANIC`, and records the message (or ""
+/// on success) in the context. A NULL context gives `restir_result::RESTIR_NULL_ARGUMENT`
 /// with no message stored anywhere.
 fn boundary(
     ctx: Option<&restir_context>,

@@ -1,7 +1,7 @@
 //! Rendering through the C ABI: the versioned settings struct, rendering into a caller's RGBA
 //! float buffer or to an EXR file, and the progress callback.
 //!
-//! The settings map onto [`RenderSettings`] exactly as the `restir render` command line does
+//! The settings map onto `RenderSettings` exactly as the `restir render` command line does
 //! (same defaults, same camera selection), so the same scene, size, samples and seed give the
 //! same image bit for bit.
 
@@ -161,7 +161,7 @@ unsafe fn read_settings(
     Ok(unsafe { settings.read_unaligned() })
 }
 
-/// Maps the C settings onto [`RenderSettings`] for `scene`, as the command line does.
+/// Maps the C settings onto `RenderSettings` for `scene`, as the command line does.
 ///
 /// # Safety
 /// `s.camera` must be NULL or a nul-terminated string.

@@ -202,7 +202,7 @@ pub struct restir_material {
     pub double_sided: u32,
 }
 
-/// Kinds of [`restir_punctual_light`] (the `kind` field). Stable values.
+/// Kinds of `restir_punctual_light` (the `kind` field). Stable values.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[allow(clippy::enum_variant_names)]
