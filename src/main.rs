@@ -44,6 +44,8 @@ enum Command {
 enum IntegratorName {
     /// Unidirectional path tracer with NEE and MIS (the reference).
     Path,
+    /// ReSTIR DI: direct lighting by spatiotemporal reservoir resampling.
+    RestirDi,
 }
 
 #[derive(Args)]
@@ -74,6 +76,36 @@ struct RenderArgs {
     /// How lights are chosen for next-event estimation: uniform or power [default: power].
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
+    /// ReSTIR DI: initial light candidates per pixel [default: 32].
+    #[arg(long)]
+    candidates: Option<u32>,
+    /// ReSTIR DI: initial BSDF candidates per pixel [default: 0].
+    #[arg(long)]
+    bsdf_candidates: Option<u32>,
+    /// ReSTIR DI: shadow-test the initial sample (true/false) [default: true].
+    #[arg(long)]
+    visibility_reuse: Option<bool>,
+    /// ReSTIR DI: temporal reuse (true/false) [default: true].
+    #[arg(long)]
+    temporal: Option<bool>,
+    /// ReSTIR DI: cap of the history's confidence in multiples of the current [default: 20].
+    #[arg(long)]
+    m_cap: Option<f32>,
+    /// ReSTIR DI: spatial neighbours per pass [default: 5].
+    #[arg(long)]
+    spatial_samples: Option<u32>,
+    /// ReSTIR DI: spatial reuse radius in pixels [default: 30].
+    #[arg(long)]
+    radius: Option<f32>,
+    /// ReSTIR DI: spatial reuse passes [default: 1].
+    #[arg(long)]
+    spatial_passes: Option<u32>,
+    /// ReSTIR DI: MIS weights of reuse: none, talbot or pairwise [default: pairwise].
+    #[arg(long)]
+    bias_correction: Option<integrators::BiasCorrection>,
+    /// ReSTIR DI: reuse shadow-ray results of unchanged samples (approximate) [default: false].
+    #[arg(long)]
+    visibility_cache: Option<bool>,
     /// Seed of every random number; the same seed gives the same image for any --threads.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -177,12 +209,49 @@ fn render(args: RenderArgs) -> Result<()> {
         .with_context(|| label.clone())?;
     let integrator = match args.integrator {
         IntegratorName::Path => {
+            let restir_flags = [
+                args.candidates.is_some(),
+                args.bsdf_candidates.is_some(),
+                args.visibility_reuse.is_some(),
+                args.temporal.is_some(),
+                args.m_cap.is_some(),
+                args.spatial_samples.is_some(),
+                args.radius.is_some(),
+                args.spatial_passes.is_some(),
+                args.bias_correction.is_some(),
+                args.visibility_cache.is_some(),
+            ];
+            if restir_flags.into_iter().any(|f| f) {
+                bail!("ReSTIR options need --integrator restir-di");
+            }
             let d = PathSettings::default();
             IntegratorSettings::Path(PathSettings {
                 max_depth: args.max_depth.unwrap_or(d.max_depth),
                 light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
                 ..d
             })
+        }
+        IntegratorName::RestirDi => {
+            if args.max_depth.is_some() {
+                bail!("--max-depth applies to the path tracer; ReSTIR DI is direct lighting only");
+            }
+            let d = integrators::RestirDiSettings::default();
+            let r = integrators::RestirDiSettings {
+                candidates: args.candidates.unwrap_or(d.candidates),
+                bsdf_candidates: args.bsdf_candidates.unwrap_or(d.bsdf_candidates),
+                light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
+                visibility_reuse: args.visibility_reuse.unwrap_or(d.visibility_reuse),
+                temporal: args.temporal.unwrap_or(d.temporal),
+                m_cap: args.m_cap.unwrap_or(d.m_cap),
+                spatial_samples: args.spatial_samples.unwrap_or(d.spatial_samples),
+                radius: args.radius.unwrap_or(d.radius),
+                spatial_passes: args.spatial_passes.unwrap_or(d.spatial_passes),
+                bias_correction: args.bias_correction.unwrap_or(d.bias_correction),
+                visibility_cache: args.visibility_cache.unwrap_or(d.visibility_cache),
+                ..d
+            };
+            r.validate()?;
+            IntegratorSettings::RestirDi(r)
         }
     };
     let world = World::new(scene).with_context(|| label.clone())?;
