@@ -65,7 +65,7 @@ impl Domain {
     /// geometric horizon, as the path tracer's NEE; back of a one-sided emitter; outside a cone).
     pub fn contribution(&self, world: &World, y: &LightPoint) -> Option<Contribution> {
         let li = world.lights.li(&world.scene, y, self.p)?;
-        if !(li.wi.dot(self.ng) > 0.0) {
+        if li.wi.dot(self.ng) <= 0.0 || li.wi.is_nan() {
             return None;
         }
         let bsdf = &self.bsdf;

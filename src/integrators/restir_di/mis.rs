@@ -132,8 +132,8 @@ pub(crate) fn combine(
                     BiasCorrection::Talbot => {
                         let own = input.confidence * t.get(i, i);
                         let mut denominator = 0.0;
-                        for j in 0..n {
-                            denominator += inputs[j].confidence * t.get(j, i);
+                        for (j, other) in inputs.iter().enumerate() {
+                            denominator += other.confidence * t.get(j, i);
                         }
                         if denominator > 0.0 {
                             own / denominator

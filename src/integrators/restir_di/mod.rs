@@ -214,13 +214,13 @@ impl RestirDiSettings {
                 self.normal_threshold
             ));
         }
-        if !(self.depth_threshold >= 0.0) {
+        if self.depth_threshold < 0.0 || self.depth_threshold.is_nan() {
             return bad(format!(
                 "depth threshold {} is negative",
                 self.depth_threshold
             ));
         }
-        if !(self.visibility_cache_max_offset >= 0.0) {
+        if self.visibility_cache_max_offset < 0.0 || self.visibility_cache_max_offset.is_nan() {
             return bad("visibility cache offset is negative".into());
         }
         Ok(())

@@ -26,7 +26,7 @@ pub(crate) fn shade(
     let (Some(domain), Some(y)) = (domain, r.reservoir.y) else {
         return l;
     };
-    if !(r.reservoir.w > 0.0) {
+    if r.reservoir.w <= 0.0 || r.reservoir.w.is_nan() {
         return l;
     }
     let Some(c) = domain.contribution(world, &y) else {

@@ -38,7 +38,7 @@ pub fn reproject(
 /// [`Camera::generate_ray`]. `None` behind the camera.
 pub fn project(camera: &Camera, p: Vec3, width: u32, height: u32) -> Option<Vec2> {
     let local = camera.world_from_camera.inverse().transform_point3(p);
-    if !(local.z < 0.0) {
+    if local.z >= 0.0 || local.z.is_nan() {
         return None;
     }
     let aspect = width as f32 / height as f32;

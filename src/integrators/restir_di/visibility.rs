@@ -55,6 +55,7 @@ pub(crate) struct VisibilityCounters {
 }
 
 /// Visibility of `y` from the pixel's own domain (depth `depth`), through the cache.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn visible_at_pixel(
     world: &World,
     domain: &Domain,
