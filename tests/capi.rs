@@ -50,3 +50,293 @@ fn header_matches_the_code() {
         );
     }
 }
+
+/// Runs `cmd`, panicking with its output when it fails; returns its stdout.
+fn run(cmd: &mut Command) -> String {
+    let shown = format!("{cmd:?}");
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {shown}: {e}"));
+    if !out.status.success() {
+        panic!(
+            "{shown} failed ({}):\n--- stdout\n{}\n--- stderr\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The cargo target directory this test runs from (`<target>/<profile>/deps/capi-*`).
+fn target_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test knows its path");
+    exe.ancestors()
+        .nth(3)
+        .expect("the test runs from <target>/<profile>/deps")
+        .to_path_buf()
+}
+
+/// A fresh scratch directory for this test run.
+fn scratch(name: &str) -> PathBuf {
+    let dir = target_dir()
+        .join("capi-tests")
+        .join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    dir
+}
+
+/// The RGB pixels of an EXR file.
+fn pixels(path: &Path) -> (u32, u32, Vec<[f32; 3]>) {
+    restir::film::read_exr_rgb(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn assert_same_pixels(what: &str, a: &Path, b: &Path) {
+    let (pa, pb) = (pixels(a), pixels(b));
+    assert_eq!((pa.0, pa.1), (pb.0, pb.1), "{what}: sizes differ");
+    let differing = pa.2.iter().zip(&pb.2).filter(|(x, y)| {
+        x.iter()
+            .zip(y.iter())
+            .any(|(u, v)| u.to_bits() != v.to_bits())
+    });
+    let n = differing.count();
+    assert_eq!(
+        n,
+        0,
+        "{what}: expected bit-identical pixels in {} and {}, {n} of {} pixels differ",
+        a.display(),
+        b.display(),
+        pa.2.len()
+    );
+    assert!(
+        pa.2.iter().any(|p| p[0] > 0.0),
+        "{what}: the image is black, the comparison would prove nothing"
+    );
+}
+
+/// Runs `exe args` under valgrind, failing on any leak or invalid access.
+fn valgrind(dir: &Path, exe: &Path, args: &[&std::ffi::OsStr]) {
+    let supp = Path::new(MANIFEST_DIR).join("cmake/valgrind.supp");
+    let log = dir.join(format!(
+        "valgrind-{}.log",
+        exe.file_name().unwrap().to_string_lossy()
+    ));
+    let status = Command::new("valgrind")
+        .arg("--error-exitcode=1")
+        .arg("--leak-check=full")
+        .arg("--show-leak-kinds=definite,indirect,possible")
+        .arg("--errors-for-leak-kinds=definite,indirect,possible")
+        .arg(format!("--suppressions={}", supp.display()))
+        .arg(format!("--log-file={}", log.display()))
+        .arg(exe)
+        .args(args)
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run valgrind: {e}"));
+    let report = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(
+        status.success(),
+        "valgrind found errors or leaks in {}:\n{report}",
+        exe.display()
+    );
+}
+
+/// The scene of `examples/cpp/from_arrays.cpp`, built and rendered (32x24, 2 spp, seed 0)
+/// through the C ABI from this process.
+fn render_from_arrays_in_process(out: &Path) {
+    use restir::capi::*;
+    use std::ptr;
+    let positions: [f32; 24] = [
+        -1.0, 0.0, -1.0, 1.0, 0.0, -1.0, 1.0, 0.0, 1.0, -1.0, 0.0, 1.0, -0.25, 1.5, -0.25, 0.25,
+        1.5, -0.25, 0.25, 1.5, 0.25, -0.25, 1.5, 0.25,
+    ];
+    let indices: [u32; 12] = [0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7];
+    let material_indices: [u32; 4] = [0, 0, 1, 1];
+    let materials = [
+        restir_material {
+            base_color: [0.8, 0.8, 0.8, 1.0],
+            metallic: 0.0,
+            roughness: 0.9,
+            emissive: [0.0; 3],
+            double_sided: 0,
+        },
+        restir_material {
+            base_color: [0.0, 0.0, 0.0, 1.0],
+            metallic: 0.0,
+            roughness: 1.0,
+            emissive: [10.0, 9.0, 8.0],
+            double_sided: 0,
+        },
+    ];
+    let spot = restir_punctual_light {
+        kind: restir_light_kind::RESTIR_LIGHT_SPOT as u32,
+        intensity: [2.0, 1.0, 0.5],
+        position: [0.6, 1.0, 0.0],
+        direction: [0.0, -1.0, 0.0],
+        inner_cone_angle: 0.2,
+        outer_cone_angle: 0.5,
+        range: 0.0,
+    };
+    let camera = restir_camera {
+        eye: [0.0, 2.0, 2.5],
+        target: [0.0, 0.3, 0.0],
+        up: [0.0, 1.0, 0.0],
+        yfov: 0.9,
+    };
+    let desc = restir_scene_desc {
+        struct_size: std::mem::size_of::<restir_scene_desc>() as u32,
+        positions: positions.as_ptr(),
+        vertex_count: 8,
+        indices: indices.as_ptr(),
+        triangle_count: 4,
+        material_indices: material_indices.as_ptr(),
+        materials: materials.as_ptr(),
+        material_count: 2,
+        lights: &spot,
+        light_count: 1,
+        camera: &camera,
+    };
+    let path = std::ffi::CString::new(out.to_str().unwrap()).unwrap();
+    // SAFETY: every pointer is live for the calls; handles are freed once.
+    unsafe {
+        let mut ctx = ptr::null_mut();
+        assert_eq!(restir_context_new(&mut ctx), restir_result::RESTIR_OK);
+        let mut scene = ptr::null_mut();
+        assert_eq!(
+            restir_scene_from_arrays(ctx, &desc, &mut scene),
+            restir_result::RESTIR_OK
+        );
+        let mut settings = std::mem::zeroed();
+        assert_eq!(
+            restir_render_settings_default(&mut settings),
+            restir_result::RESTIR_OK
+        );
+        settings.width = 32;
+        settings.height = 24;
+        settings.spp = 2;
+        let r = restir_render_to_exr(ctx, scene, &settings, path.as_ptr(), None, ptr::null_mut());
+        assert_eq!(r, restir_result::RESTIR_OK);
+        restir_scene_free(scene);
+        restir_context_free(ctx);
+    }
+}
+
+/// The examples, installed and built both ways, render the CLI's image; misuse is caught;
+/// valgrind finds nothing. One test so that the install and builds happen once.
+#[test]
+fn cpp_examples_build_both_ways_and_match_the_cli() {
+    let root = Path::new(MANIFEST_DIR);
+    let target = target_dir();
+    let dir = scratch("examples");
+
+    // Fresh release libraries (the install takes them from <target>/release).
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    run(Command::new(&cargo)
+        .current_dir(root)
+        .args(["build", "--release", "--lib", "--target-dir"])
+        .arg(&target));
+
+    let prefix = dir.join("prefix");
+    run(Command::new("cmake")
+        .arg(format!("-DPREFIX={}", prefix.display()))
+        .arg(format!("-DTARGET_DIR={}", target.display()))
+        .arg("-P")
+        .arg(root.join("cmake/install.cmake")));
+    for f in [
+        "include/restir.h",
+        "lib/librestir.a",
+        "lib/librestir.so",
+        "lib/pkgconfig/restir.pc",
+        "lib/cmake/restir/restirConfig.cmake",
+    ] {
+        assert!(prefix.join(f).exists(), "the install lacks {f}");
+    }
+    let pc = std::fs::read_to_string(prefix.join("lib/pkgconfig/restir.pc")).unwrap();
+    assert!(pc.contains(&format!("prefix={}", prefix.display())), "{pc}");
+    assert!(pc.contains("Libs.private: -lembree"), "{pc}");
+
+    // CMake: find_package(restir) with the imported target.
+    let build = dir.join("build-cmake");
+    run(Command::new("cmake")
+        .arg("-S")
+        .arg(root.join("examples/cpp"))
+        .arg("-B")
+        .arg(&build)
+        .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display()))
+        .arg("-DCMAKE_BUILD_TYPE=Release"));
+    run(Command::new("cmake").arg("--build").arg(&build));
+
+    // pkg-config: g++ $(pkg-config --cflags --libs restir).
+    let pkg = dir.join("build-pkgconfig");
+    std::fs::create_dir_all(&pkg).unwrap();
+    let flags = run(Command::new("pkg-config")
+        .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig"))
+        .args(["--cflags", "--libs", "restir"]));
+    for example in ["render_gltf", "from_arrays"] {
+        run(Command::new("g++")
+            .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-o"])
+            .arg(pkg.join(example))
+            .arg(root.join(format!("examples/cpp/{example}.cpp")))
+            .args(flags.split_whitespace())
+            .arg(format!("-Wl,-rpath,{}", prefix.join("lib").display())));
+    }
+
+    // The CLI's image of the same scene, size, samples and seed.
+    let scene = root.join("scenes/cornell_box.gltf");
+    let cli = dir.join("cli.exr");
+    run(Command::new(env!("CARGO_BIN_EXE_restir"))
+        .arg("render")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&cli)
+        .args([
+            "--width", "32", "--height", "24", "--spp", "2", "--seed", "7",
+        ]));
+    for (how, bin) in [("cmake", &build), ("pkg-config", &pkg)] {
+        let out = dir.join(format!("render_gltf-{how}.exr"));
+        run(Command::new(bin.join("render_gltf"))
+            .arg(&scene)
+            .arg(&out)
+            .args(["32", "24", "2", "7"]));
+        assert_same_pixels(&format!("render_gltf ({how}) vs the CLI"), &out, &cli);
+    }
+
+    // from_arrays, both builds, against the same arrays scene rendered in this process.
+    let arrays_cmake = dir.join("from_arrays-cmake.exr");
+    let arrays_pkg = dir.join("from_arrays-pkg-config.exr");
+    let stdout = run(Command::new(build.join("from_arrays")).arg(&arrays_cmake));
+    assert!(stdout.starts_with("mean radiance "), "{stdout}");
+    run(Command::new(pkg.join("from_arrays")).arg(&arrays_pkg));
+    assert_same_pixels(
+        "from_arrays cmake vs pkg-config",
+        &arrays_cmake,
+        &arrays_pkg,
+    );
+
+    // Misuse from C++.
+    let report = run(&mut Command::new(build.join("misuse")));
+    assert!(report.ends_with("0 failure(s)\n"), "{report}");
+
+    // No leaks, no invalid accesses (Embree/TBB one-time allocations suppressed).
+    let vg = dir.join("valgrind");
+    std::fs::create_dir_all(&vg).unwrap();
+    valgrind(
+        &vg,
+        &build.join("render_gltf"),
+        &[
+            scene.as_os_str(),
+            vg.join("render_gltf.exr").as_os_str(),
+            "32".as_ref(),
+            "24".as_ref(),
+            "2".as_ref(),
+            "7".as_ref(),
+        ],
+    );
+    valgrind(
+        &vg,
+        &build.join("from_arrays"),
+        &[vg.join("from_arrays.exr").as_os_str()],
+    );
+    valgrind(&vg, &build.join("misuse"), &[]);
+    std::fs::remove_dir_all(&dir).unwrap_or_default();
+}
