@@ -325,8 +325,11 @@ fn bias_correction_names_parse() {
 fn visibility_cache_bias_is_measured() {
     // The cache reuses shadow rays across the sub-pixel jitter: measure (and bound) its bias.
     let r = reference(generate::cornell_box(), 256);
+    // Without visibility reuse the shading rays test reused samples, which the cache can serve
+    // (with it, the fresh initial samples rarely repeat and shading needs no ray).
     let rs = RestirDiSettings {
         visibility_cache: true,
+        visibility_reuse: false,
         ..RestirDiSettings::default()
     };
     let (worst, rel, _) = compare(&r, &rs, 8, MisFault::None);
