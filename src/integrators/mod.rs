@@ -3,9 +3,11 @@
 
 pub mod path;
 pub mod render;
+pub mod restir_di;
 
 pub use path::{PathSettings, PathTracer};
 pub use render::{
     render, Budget, IntegratorSettings, Progress, RenderError, RenderOutput, RenderSettings,
     RenderStats,
 };
+pub use restir_di::{BiasCorrection, RestirDi, RestirDiError, RestirDiSettings, RestirDiStats};
