@@ -27,7 +27,7 @@
 
 // The result of every fallible C API call. The values are stable across versions: new codes
 // are only ever appended.
-typedef enum {
+typedef enum restir_result {
   // Success.
   RESTIR_OK = 0,
   // A required pointer argument was NULL.
@@ -54,8 +54,8 @@ typedef enum {
   RESTIR_PANIC = 11,
 } restir_result;
 
-// Kinds of [`restir_punctual_light`] (the `kind` field). Stable values.
-typedef enum {
+// Kinds of `restir_punctual_light` (the `kind` field). Stable values.
+typedef enum restir_light_kind {
   // Emits `intensity` W/sr in every direction from `position`.
   RESTIR_LIGHT_POINT = 0,
   // A point light limited to a cone around `direction` (KHR_lights_punctual falloff).
@@ -65,7 +65,7 @@ typedef enum {
 } restir_light_kind;
 
 // Integrators (the `integrator` field of `restir_render_settings`). Stable values.
-typedef enum {
+typedef enum restir_integrator {
   // The reference path tracer (next-event estimation with MIS).
   RESTIR_INTEGRATOR_PATH = 0,
   // ReSTIR direct illumination (RESTIR_UNSUPPORTED in builds without it).
@@ -73,7 +73,7 @@ typedef enum {
 } restir_integrator;
 
 // Light samplers for next-event estimation (the `light_sampler` field). Stable values.
-typedef enum {
+typedef enum restir_light_sampler {
   // Every light equally likely.
   RESTIR_LIGHT_SAMPLER_UNIFORM = 0,
   // Lights chosen in proportion to their power.
@@ -81,7 +81,7 @@ typedef enum {
 } restir_light_sampler;
 
 // A library context: holds the message of the last failed call made with it. Create with
-// [`restir_context_new`], free with [`restir_context_free`].
+// `restir_context_new`, free with `restir_context_free`.
 typedef struct restir_context restir_context;
 
 // A scene made ready to render (its ray-tracing structure built). Create with
@@ -91,7 +91,7 @@ typedef struct restir_scene restir_scene;
 
 // Render settings. Fill with `restir_render_settings_default`, then change fields. The struct
 // only grows by appending fields; `struct_size` says which version the caller has.
-typedef struct {
+typedef struct restir_render_settings {
   // `sizeof(restir_render_settings)`, set by `restir_render_settings_default`.
   uint32_t struct_size;
   // Image width in pixels, 1 to 16384. Default 640.
@@ -128,7 +128,7 @@ typedef int (*restir_progress_fn)(void *user,
 
 // A glTF metallic-roughness material for `restir_scene_from_arrays`. Fields not listed
 // (textures, KHR_materials_specular) take glTF's defaults.
-typedef struct {
+typedef struct restir_material {
   // Linear RGBA base colour, each in [0, 1].
   float base_color[4];
   // Metallic factor in [0, 1].
@@ -143,7 +143,7 @@ typedef struct {
 
 // A punctual light (KHR_lights_punctual semantics, radiometric units) for
 // `restir_scene_from_arrays`.
-typedef struct {
+typedef struct restir_punctual_light {
   // A `restir_light_kind` value.
   uint32_t kind;
   // Linear RGB colour times intensity (W/sr for point and spot, W/m² for directional), >= 0.
@@ -163,7 +163,7 @@ typedef struct {
 
 // A pinhole camera for `restir_scene_from_arrays`: at `eye`, looking at `target`, with `up`
 // giving the image's upward direction.
-typedef struct {
+typedef struct restir_camera {
   // Eye position (world).
   float eye[3];
   // The point the camera looks at; must differ from `eye`.
@@ -176,7 +176,7 @@ typedef struct {
 
 // A scene as arrays, for `restir_scene_from_arrays`. One triangle mesh placed once (object
 // space = world space). Set `struct_size = sizeof(restir_scene_desc)`.
-typedef struct {
+typedef struct restir_scene_desc {
   // `sizeof(restir_scene_desc)` as the caller's header declares it.
   uint32_t struct_size;
   // `3 * vertex_count` floats: x, y, z of each vertex.
@@ -190,16 +190,16 @@ typedef struct {
   // `triangle_count` indices into `materials`, one per triangle; NULL: all use material 0.
   const uint32_t *material_indices;
   // `material_count` materials (at least 1).
-  const restir_material *materials;
+  const struct restir_material *materials;
   // Number of materials.
   size_t material_count;
   // `light_count` punctual lights; may be NULL when `light_count` is 0.
-  const restir_punctual_light *lights;
+  const struct restir_punctual_light *lights;
   // Number of punctual lights.
   size_t light_count;
   // The camera, or NULL for one that frames the geometry (as the CLI does for a scene
   // without cameras).
-  const restir_camera *camera;
+  const struct restir_camera *camera;
 } restir_scene_desc;
 
 // Every code, in value order.
@@ -216,7 +216,7 @@ extern "C" {
 //
 // # Safety
 // `out_ctx` must be NULL or point to writable storage for one pointer.
-restir_result restir_context_new(restir_context **out_ctx);
+enum restir_result restir_context_new(struct restir_context **out_ctx);
 
 // Frees a context from `restir_context_new`. NULL is ignored.
 //
@@ -225,7 +225,7 @@ restir_result restir_context_new(restir_context **out_ctx);
 //
 // # Safety
 // `ctx` must be NULL or a context from `restir_context_new` not yet freed.
-void restir_context_free(restir_context *ctx);
+void restir_context_free(struct restir_context *ctx);
 
 // The message of the last call made with `ctx`: "" after a success, one line of text after a
 // failure. NULL when `ctx` is NULL.
@@ -237,7 +237,7 @@ void restir_context_free(restir_context *ctx);
 //
 // # Safety
 // `ctx` must be NULL or a live context from `restir_context_new`.
-const char *restir_context_last_error(const restir_context *ctx);
+const char *restir_context_last_error(const struct restir_context *ctx);
 
 // The name of a result code (e.g. "RESTIR_BUSY"), or "RESTIR_UNKNOWN_RESULT" for a value that
 // is not a code.
@@ -273,7 +273,7 @@ uint32_t restir_version_patch(void);
 //
 // # Safety
 // `settings` must be NULL or point to writable storage for one `restir_render_settings`.
-restir_result restir_render_settings_default(restir_render_settings *settings);
+enum restir_result restir_render_settings_default(struct restir_render_settings *settings);
 
 // Renders `scene` into the caller's buffer: `width × height` RGBA pixels of 32-bit floats,
 // row-major, top row first, linear radiance in RGB and A = 1. `rgba_len` is the buffer's
@@ -293,13 +293,13 @@ restir_result restir_render_settings_default(restir_render_settings *settings);
 // `ctx` NULL or live; `scene` NULL or live; `settings` NULL or a readable settings struct of
 // `struct_size` bytes; `rgba` NULL or `rgba_len` writable floats not accessed by anyone else
 // during the call; `progress` NULL or a function safe to call with `user`.
-restir_result restir_render_to_buffer(const restir_context *ctx,
-                                      const restir_scene *scene,
-                                      const restir_render_settings *settings,
-                                      float *rgba,
-                                      size_t rgba_len,
-                                      restir_progress_fn progress,
-                                      void *user);
+enum restir_result restir_render_to_buffer(const struct restir_context *ctx,
+                                           const struct restir_scene *scene,
+                                           const struct restir_render_settings *settings,
+                                           float *rgba,
+                                           size_t rgba_len,
+                                           restir_progress_fn progress,
+                                           void *user);
 
 // Renders `scene` and writes an OpenEXR file at `path` (32-bit float R, G, B, lossless),
 // the same file the `restir render` command line writes for the same settings. The file is
@@ -311,12 +311,12 @@ restir_result restir_render_to_buffer(const restir_context *ctx,
 //
 // # Safety
 // As `restir_render_to_buffer`; `path` NULL or a nul-terminated UTF-8 string.
-restir_result restir_render_to_exr(const restir_context *ctx,
-                                   const restir_scene *scene,
-                                   const restir_render_settings *settings,
-                                   const char *path,
-                                   restir_progress_fn progress,
-                                   void *user);
+enum restir_result restir_render_to_exr(const struct restir_context *ctx,
+                                        const struct restir_scene *scene,
+                                        const struct restir_render_settings *settings,
+                                        const char *path,
+                                        restir_progress_fn progress,
+                                        void *user);
 
 // Loads a `.gltf` or `.glb` file (external buffers and images relative to its folder), builds
 // its ray-tracing structure, and writes the new scene to `*out_scene`.
@@ -331,9 +331,9 @@ restir_result restir_render_to_exr(const restir_context *ctx,
 // # Safety
 // `ctx` must be NULL or a live context; `path` NULL or a nul-terminated UTF-8 string;
 // `out_scene` NULL or writable storage for one pointer.
-restir_result restir_scene_load_file(const restir_context *ctx,
-                                     const char *path,
-                                     restir_scene **out_scene);
+enum restir_result restir_scene_load_file(const struct restir_context *ctx,
+                                          const char *path,
+                                          struct restir_scene **out_scene);
 
 // Loads a glTF scene held in memory: GLB bytes, or glTF JSON whose buffers and images are
 // embedded (`data:` URIs); external URIs are a RESTIR_PARSE_ERROR. `label` (may be NULL)
@@ -346,11 +346,11 @@ restir_result restir_scene_load_file(const restir_context *ctx,
 // # Safety
 // `ctx` NULL or live; `data` NULL or `size` readable bytes; `label` NULL or a nul-terminated
 // string; `out_scene` NULL or writable storage for one pointer.
-restir_result restir_scene_load_memory(const restir_context *ctx,
-                                       const uint8_t *data,
-                                       size_t size,
-                                       const char *label,
-                                       restir_scene **out_scene);
+enum restir_result restir_scene_load_memory(const struct restir_context *ctx,
+                                            const uint8_t *data,
+                                            size_t size,
+                                            const char *label,
+                                            struct restir_scene **out_scene);
 
 // Frees a scene. NULL is ignored.
 //
@@ -359,7 +359,7 @@ restir_result restir_scene_load_memory(const restir_context *ctx,
 //
 // # Safety
 // `scene` must be NULL or a scene from a `restir_scene_*` constructor not yet freed.
-void restir_scene_free(restir_scene *scene);
+void restir_scene_free(struct restir_scene *scene);
 
 // The number of warnings the loader reported for `scene` (skipped primitives, ignored
 // extensions, ...); 0 for a NULL scene.
@@ -368,7 +368,7 @@ void restir_scene_free(restir_scene *scene);
 //
 // # Safety
 // `scene` must be NULL or a live scene.
-size_t restir_scene_warning_count(const restir_scene *scene);
+size_t restir_scene_warning_count(const struct restir_scene *scene);
 
 // The number of triangles in the scene's world (instances counted as often as they are
 // placed); 0 for a NULL scene.
@@ -377,7 +377,7 @@ size_t restir_scene_warning_count(const restir_scene *scene);
 //
 // # Safety
 // `scene` must be NULL or a live scene.
-size_t restir_scene_triangle_count(const restir_scene *scene);
+size_t restir_scene_triangle_count(const struct restir_scene *scene);
 
 // Builds a scene from arrays (see `restir_scene_desc`), validating every index and value,
 // and writes it to `*out_scene` on success only.
@@ -392,9 +392,9 @@ size_t restir_scene_triangle_count(const restir_scene *scene);
 // # Safety
 // `ctx` NULL or live; `desc` NULL or a readable `restir_scene_desc` whose pointers hold the
 // counts it states; `out_scene` NULL or writable storage for one pointer.
-restir_result restir_scene_from_arrays(const restir_context *ctx,
-                                       const restir_scene_desc *desc,
-                                       restir_scene **out_scene);
+enum restir_result restir_scene_from_arrays(const struct restir_context *ctx,
+                                            const struct restir_scene_desc *desc,
+                                            struct restir_scene **out_scene);
 
 #ifdef __cplusplus
 }  // extern "C"
