@@ -360,7 +360,7 @@ fn light_from(l: &restir_punctual_light, i: usize) -> Result<PunctualLight, Capi
         }
     };
     let range = match l.range {
-        r if r == 0.0 => None,
+        0.0 => None,
         r if r > 0.0 && r.is_finite() => Some(r),
         r => {
             return Err(CapiError::InvalidArgument(format!(

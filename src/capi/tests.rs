@@ -352,12 +352,8 @@ fn invalid_settings_are_rejected_before_rendering() {
     let arrays = Arrays::floor();
     let scene = build(&ctx, &arrays.desc()).unwrap();
     let mut buf = vec![-7f32; 8 * 6 * 4];
-    let cases: Vec<(
-        &str,
-        Box<dyn Fn(&mut restir_render_settings)>,
-        restir_result,
-        &str,
-    )> = vec![
+    type Change = Box<dyn Fn(&mut restir_render_settings)>;
+    let cases: Vec<(&str, Change, restir_result, &str)> = vec![
         (
             "zero width",
             Box::new(|s| s.width = 0),
