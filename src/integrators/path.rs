@@ -292,12 +292,12 @@ pub(crate) mod tests {
         let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
         let o = Vec3::splat(-1.0);
         // Six faces, each wound so its front face points into the box.
-        quad(&mut mesh, o, y, x, 0); // z = -1, normal +z
-        quad(&mut mesh, o + z, x, y, 0); // z = +1, normal -z
-        quad(&mut mesh, o, x, z, 0); // y = -1, normal +y
-        quad(&mut mesh, o + y, z, x, 0); // y = +1, normal -y
-        quad(&mut mesh, o, z, y, 0); // x = -1, normal +x
-        quad(&mut mesh, o + x, y, z, 0); // x = +1, normal -x
+        quad(&mut mesh, o, x, y, 0); // z = -1, normal +z
+        quad(&mut mesh, o + z, y, x, 0); // z = +1, normal -z
+        quad(&mut mesh, o, z, x, 0); // y = -1, normal +y
+        quad(&mut mesh, o + y, x, z, 0); // y = +1, normal -y
+        quad(&mut mesh, o, y, z, 0); // x = -1, normal +x
+        quad(&mut mesh, o + x, z, y, 0); // x = +1, normal -x
         let scene = one_instance(mesh, vec![lambert(rho, le)]);
         let world = World::new(scene).expect("world");
         for depth in [1u32, 5, 40] {
