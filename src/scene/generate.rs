@@ -453,34 +453,37 @@ fn uniform_in(rng: &mut Rng, lo: Vec3, hi: Vec3) -> Vec3 {
 
 /// The scene `restir render` draws when no scene file is given.
 ///
-/// A closed 8 m × 3.5 m × 10 m room (white walls, warm grey floor) lit by 128 small coloured
-/// emissive panels: an 8 × 10 grid on the ceiling (luminance 8) and 48 strips high on the side
-/// and back walls (luminance 6), all facing into the room (about 225 W in all). Two boxes, a
-/// floor-to-ceiling pillar and a tilted slab cast soft shadows; a gold sphere (metallic,
-/// roughness 0.12) shows glossy reflections of the panels. The camera "default" stands inside
-/// near the front wall and looks into the room with a 55° vertical field of view, framed for
-/// 16:9.
+/// A closed 8 m × 3.5 m × 10 m room (light grey walls, warm grey floor) lit by 128 small
+/// emissive panels, all facing into the room: an 8 × 10 grid of warm and cool white panels on
+/// the ceiling (luminance 3.2) and 48 coloured strips high on the walls (luminance 8): magenta
+/// and red on the left, teal and blue on the right, amber and green at the back, about 145 W
+/// in all. Two boxes, a floor-to-ceiling pillar and a tilted slab cast soft shadows; a gold sphere
+/// (metallic, roughness 0.12) shows glossy reflections of the panels. The camera "default"
+/// stands inside near the front wall and looks into the room with a 55° vertical field of view,
+/// framed for 16:9 (a 640 × 360 path-traced image has a mean pixel luminance near 0.35).
 pub fn default_scene() -> Scene {
     let mut scene = Scene::default();
     let mut rng = Rng::new(0xDEFA_u64, 1);
     let m = &mut scene.materials;
-    m.push(diffuse("floor", Vec3::new(0.62, 0.58, 0.52)));
-    m.push(diffuse("ceiling", Vec3::splat(0.75)));
-    m.push(diffuse("wall", Vec3::splat(0.7)));
-    m.push(diffuse("occluder", Vec3::new(0.55, 0.6, 0.68)));
+    m.push(diffuse("floor", Vec3::new(0.5, 0.46, 0.41)));
+    m.push(diffuse("ceiling", Vec3::splat(0.65)));
+    m.push(diffuse("wall", Vec3::splat(0.6)));
+    m.push(diffuse("occluder", Vec3::new(0.5, 0.55, 0.62)));
     m.push(metal("gold", Vec3::new(1.0, 0.78, 0.34), 0.12));
     let (floor, ceiling, wall, occluder, gold) = (0, 1, 2, 3, 4);
-    let first_emitter = m.len() as u32;
-    for (h, &hue) in HUES[..6].iter().enumerate() {
+    // Hue h is material `ceiling_panel + h` at luminance 3.2 and `wall_panel + h` at 8.
+    let ceiling_panel = m.len() as u32;
+    for (h, &hue) in HUES.iter().enumerate() {
         m.push(emitter(
             &format!("panel_ceiling_{h}"),
-            with_luminance(hue, 8.0),
+            with_luminance(hue, 3.2),
         ));
     }
-    for (h, &hue) in HUES[..6].iter().enumerate() {
+    let wall_panel = m.len() as u32;
+    for (h, &hue) in HUES.iter().enumerate() {
         m.push(emitter(
             &format!("panel_wall_{h}"),
-            with_luminance(hue, 6.0),
+            with_luminance(hue, 8.0),
         ));
     }
 
@@ -491,44 +494,27 @@ pub fn default_scene() -> Scene {
 
     // Emitters sit 1 cm in front of their surface, facing into the room.
     let mut panels = MeshBuilder::new("panels");
+    let mut one_of = |hues: [u32; 2], base: u32| base + hues[rng.next_below(2) as usize];
     for ix in 0..8 {
         for iz in 0..10 {
             let c = Vec3::new(-3.5 + ix as f32, max.y - 0.01, -5.5 + iz as f32);
-            let hue = first_emitter + rng.next_below(6);
+            let hue = one_of([0, 1], ceiling_panel);
             panels.rect(c, Vec3::NEG_Y, Vec3::X, 0.15, 0.15, hue);
         }
     }
     for i in 0..16 {
         let z = -5.6 + i as f32 * (9.2 / 15.0);
         let y = if i % 2 == 0 { 2.65 } else { 3.0 };
-        let left = first_emitter + 6 + rng.next_below(6);
-        let right = first_emitter + 6 + rng.next_below(6);
-        let back = first_emitter + 6 + rng.next_below(6);
-        panels.rect(
-            Vec3::new(min.x + 0.01, y, z),
-            Vec3::X,
-            Vec3::NEG_Z,
-            0.125,
-            0.1,
-            left,
-        );
-        panels.rect(
-            Vec3::new(max.x - 0.01, y, z),
-            Vec3::NEG_X,
-            Vec3::Z,
-            0.125,
-            0.1,
-            right,
-        );
-        let x = -3.6 + i as f32 * (7.2 / 15.0);
-        panels.rect(
-            Vec3::new(x, 2.9, min.z + 0.01),
-            Vec3::Z,
-            Vec3::X,
-            0.125,
-            0.1,
-            back,
-        );
+        let left = one_of([3, 6], wall_panel);
+        let right = one_of([4, 5], wall_panel);
+        let back = one_of([2, 7], wall_panel);
+        let (half_u, half_v) = (0.15, 0.1);
+        let c = Vec3::new(min.x + 0.01, y, z);
+        panels.rect(c, Vec3::X, Vec3::NEG_Z, half_u, half_v, left);
+        let c = Vec3::new(max.x - 0.01, y, z);
+        panels.rect(c, Vec3::NEG_X, Vec3::Z, half_u, half_v, right);
+        let c = Vec3::new(-3.6 + i as f32 * (7.2 / 15.0), 2.9, min.z + 0.01);
+        panels.rect(c, Vec3::Z, Vec3::X, half_u, half_v, back);
     }
     add_static(&mut scene, panels.finish());
 
@@ -896,7 +882,7 @@ pub fn textured_emitter() -> Scene {
 
 /// A closed 6 m × 3 m × 8 m room lit by 320 small (10 cm) square emitters on the ceiling and
 /// the upper band of every wall, in 8 hues and 16 radiance levels log-uniform over two
-/// decades (120 W in all), with six boxes, a pillar and a tilted slab as occluders. Camera
+/// decades (90 W in all), with six boxes, a pillar and a tilted slab as occluders. Camera
 /// "inside".
 pub fn many_light_room() -> Scene {
     let mut scene = Scene::default();
@@ -966,7 +952,7 @@ pub fn many_light_room() -> Scene {
         panels.rect(p + depth * normal, normal, tangent, half, half, material);
         weighted_area += PI * (2.0 * half) * (2.0 * half) * level;
     }
-    palette.push_materials(&mut scene.materials, "emitter", 120.0 / weighted_area);
+    palette.push_materials(&mut scene.materials, "emitter", 90.0 / weighted_area);
     add_static(&mut scene, panels.finish());
 
     let cube = add_mesh(&mut scene, unit_cube("cube", occluder));
@@ -1008,7 +994,8 @@ pub fn many_light_room() -> Scene {
 
 /// Glossy transport: a silver metallic floor (roughness 0.3) and a blue rough dielectric
 /// sphere (roughness 0.5, 32 × 64 cells) in front of a diffuse back wall, lit by three tilted
-/// rectangular emitters (warm, cool, white) aimed at the sphere. Camera "front".
+/// 1.2 m × 0.6 m emitters (warm and cool luminance 25, white 15) aimed at the sphere. Camera
+/// "front".
 pub fn glossy() -> Scene {
     let mut scene = Scene::default();
     scene
@@ -1021,9 +1008,9 @@ pub fn glossy() -> Scene {
     let (floor, sphere_material, wall) = (0, 1, 2);
     let first_emitter = scene.materials.len() as u32;
     let lamps = [
-        (Vec3::new(-2.5, 3.0, 1.5), HUES[0], 10.0),
-        (Vec3::new(2.5, 2.5, 1.0), HUES[1], 10.0),
-        (Vec3::new(0.0, 4.0, -1.5), Vec3::ONE, 6.0),
+        (Vec3::new(-2.5, 3.0, 1.5), HUES[0], 25.0),
+        (Vec3::new(2.5, 2.5, 1.0), HUES[1], 25.0),
+        (Vec3::new(0.0, 4.0, -1.5), Vec3::ONE, 15.0),
     ];
     for (i, &(_, hue, radiance)) in lamps.iter().enumerate() {
         scene
@@ -1049,8 +1036,8 @@ pub fn glossy() -> Scene {
             position,
             normal,
             tangent,
-            0.5,
-            0.25,
+            0.6,
+            0.3,
             first_emitter + i as u32,
         );
     }
