@@ -68,7 +68,8 @@ typedef enum restir_light_kind {
 typedef enum restir_integrator {
   // The reference path tracer (next-event estimation with MIS).
   RESTIR_INTEGRATOR_PATH = 0,
-  // ReSTIR direct illumination (RESTIR_UNSUPPORTED in builds without it).
+  // ReSTIR direct illumination with its default settings (`max_depth` must stay at its
+  // default: it applies to the path tracer only).
   RESTIR_INTEGRATOR_RESTIR_DI = 1,
 } restir_integrator;
 
@@ -110,7 +111,7 @@ typedef struct restir_render_settings {
   uint32_t threads;
   // A `restir_integrator` value. Default RESTIR_INTEGRATOR_PATH.
   uint32_t integrator;
-  // Longest path in bounces (1 = direct lighting only). Default 8.
+  // Longest path in bounces (1 = direct lighting only), path tracer only. Default 8.
   uint32_t max_depth;
   // A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_POWER.
   uint32_t light_sampler;

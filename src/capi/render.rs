@@ -31,7 +31,8 @@ const DEFAULT_SPP: u32 = 16;
 pub enum restir_integrator {
     /// The reference path tracer (next-event estimation with MIS).
     RESTIR_INTEGRATOR_PATH = 0,
-    /// ReSTIR direct illumination (RESTIR_UNSUPPORTED in builds without it).
+    /// ReSTIR direct illumination with its default settings (`max_depth` must stay at its
+    /// default: it applies to the path tracer only).
     RESTIR_INTEGRATOR_RESTIR_DI = 1,
 }
 
@@ -75,7 +76,7 @@ pub struct restir_render_settings {
     pub threads: u32,
     /// A `restir_integrator` value. Default RESTIR_INTEGRATOR_PATH.
     pub integrator: u32,
-    /// Longest path in bounces (1 = direct lighting only). Default 8.
+    /// Longest path in bounces (1 = direct lighting only), path tracer only. Default 8.
     pub max_depth: u32,
     /// A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_POWER.
     pub light_sampler: u32,
@@ -220,9 +221,20 @@ unsafe fn render_settings(
             })
         }
         v if v == restir_integrator::RESTIR_INTEGRATOR_RESTIR_DI as u32 => {
-            return Err(CapiError::Unsupported(
-                "the ReSTIR DI integrator is not available in this build".to_string(),
-            ))
+            if s.max_depth != PathSettings::default().max_depth {
+                return Err(CapiError::InvalidArgument(format!(
+                    "settings.max_depth {} applies to the path tracer; ReSTIR DI is direct \
+                     lighting only (leave max_depth at its default)",
+                    s.max_depth
+                )));
+            }
+            let r = integrators::RestirDiSettings {
+                light_sampler,
+                ..integrators::RestirDiSettings::default()
+            };
+            r.validate()
+                .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
+            IntegratorSettings::RestirDi(r)
         }
         v => {
             return Err(CapiError::InvalidArgument(format!(

@@ -742,17 +742,23 @@ fn a_cancelling_callback_gives_cancelled_and_writes_nothing() {
 }
 
 #[test]
-fn restir_di_is_unsupported_until_it_exists_and_exr_io_errors_are_reported() {
+fn restir_di_renders_and_exr_io_errors_are_reported() {
     let ctx = Ctx::new();
     let arrays = Arrays::floor();
     let scene = build(&ctx, &arrays.desc()).unwrap();
     let mut s = small_settings();
     s.integrator = restir_integrator::RESTIR_INTEGRATOR_RESTIR_DI as u32;
     let mut buf = vec![0f32; 8 * 6 * 4];
-    assert_eq!(
-        render_buffer(&ctx, &scene, &s, &mut buf),
-        restir_result::RESTIR_UNSUPPORTED
+    let r = render_buffer(&ctx, &scene, &s, &mut buf);
+    assert_eq!(r, restir_result::RESTIR_OK, "{}", ctx.error());
+    assert!(
+        buf.chunks_exact(4).any(|p| p[0] > 0.0),
+        "expected ReSTIR DI to light the floor, every pixel is black"
     );
+    s.max_depth = 3;
+    let r = render_buffer(&ctx, &scene, &s, &mut buf);
+    assert_eq!(r, restir_result::RESTIR_INVALID_ARGUMENT);
+    assert!(ctx.error().contains("max_depth"), "{}", ctx.error());
     let s = small_settings();
     let path = c"/nonexistent-dir-of-restir/out.exr";
     // SAFETY: live handles and valid strings.
