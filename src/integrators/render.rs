@@ -12,7 +12,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 
 use super::path::{PathSettings, PathTracer};
-use super::restir_di::{RestirDi, RestirDiSettings};
+use super::restir_di::{RestirDi, RestirDiSettings, RestirDiStats};
 use crate::embree::Ray;
 use crate::film::{AovSet, Film, FilmError, Image};
 use crate::sampling::Rng;
@@ -117,6 +117,8 @@ pub struct RenderOutput {
     pub image: Image,
     /// Counters.
     pub stats: RenderStats,
+    /// ReSTIR DI's own counters (rays per stage) when that integrator rendered, else `None`.
+    pub restir_di: Option<RestirDiStats>,
 }
 
 /// One iteration ("frame") of an integrator over the whole film. Integrators with state across
@@ -182,9 +184,11 @@ pub fn render(
             threads: settings.threads,
             message: e.to_string(),
         })?;
-    let mut integrator: Box<dyn Iterate + Send + '_> = match &settings.integrator {
-        IntegratorSettings::Path(p) => Box::new(PathTracer::new(world, p.clone())),
-        IntegratorSettings::RestirDi(r) => Box::new(RestirDi::new(world, r.clone())),
+    // Held concretely (not boxed) so that ReSTIR DI's counters can be read after the loop.
+    let (mut path, mut restir) = (None, None);
+    let integrator: &mut (dyn Iterate + Send) = match &settings.integrator {
+        IntegratorSettings::Path(p) => path.insert(PathTracer::new(world, p.clone())),
+        IntegratorSettings::RestirDi(r) => restir.insert(RestirDi::new(world, r.clone())),
     };
     let start = Instant::now();
     let mut stats = RenderStats::default();
@@ -216,5 +220,6 @@ pub fn render(
     Ok(RenderOutput {
         image: film.image(),
         stats,
+        restir_di: restir.as_ref().map(RestirDi::stats),
     })
 }
