@@ -129,7 +129,7 @@ impl Device {
     fn check(&self, during: &'static str) -> Result<(), EmbreeError> {
         // SAFETY: valid device.
         let code = unsafe { sys::rtcGetDeviceError(self.inner.raw) };
-        let mut messages = self
+        let messages = self
             .inner
             .messages
             .lock()
@@ -144,7 +144,7 @@ impl Device {
             message: if messages.is_empty() {
                 "no message".to_string()
             } else {
-                messages.drain(..).collect::<Vec<_>>().join("; ")
+                messages.join("; ")
             },
         })
     }
