@@ -312,6 +312,13 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
         &arrays_cmake,
         &arrays_pkg,
     );
+    let arrays_rust = dir.join("from_arrays-rust.exr");
+    render_from_arrays_in_process(&arrays_rust);
+    assert_same_pixels(
+        "from_arrays (C++) vs the same arrays from Rust",
+        &arrays_cmake,
+        &arrays_rust,
+    );
 
     // Misuse from C++.
     let report = run(&mut Command::new(build.join("misuse")));
