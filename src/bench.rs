@@ -1,0 +1,1095 @@
+//! The many-light benchmark behind `restir bench`: equal-time error of ReSTIR DI against the
+//! path tracer on [`many_lights`](crate::scene::generate::many_lights) scenes.
+//!
+//! For every light count the benchmark
+//! 1. renders a converged reference with the path tracer at `max_depth = 1` (direct lighting,
+//!    power light selection) as two independent halves of `reference_spp / 2` samples each; the
+//!    reference is their mean, and its own relMSE is estimated from their difference
+//!    ([`half_reference_rel_mse`]);
+//! 2. renders each [`Method`] for `seconds` ([`Budget::Seconds`]) and measures its relMSE
+//!    against the reference, `repeat` times with different seeds (the median is reported);
+//! 3. reports iterations done, time per iteration, and the ratio of each method's error to that
+//!    of the power-selection path tracer.
+//!
+//! # Reference noise
+//! A test image `t` and the reference `r` are independent, so the expected relMSE measured
+//! against `r` is the true one plus the reference's own (to first order in the noise). The
+//! report therefore gives the measured relMSE and the relMSE with the reference's estimate
+//! subtracted; ratios use the latter, and the report says how large the reference's share is.
+//!
+//! # Seeds
+//! Every method of one repeat renders with the same seed, derived from the benchmark seed and the
+//! repeat index; the two reference halves use seeds of their own, so reference noise is
+//! independent of every test image. All images are deterministic; only the number of
+//! iterations an equal-time run completes depends on the machine.
+
+use std::fmt::{self, Write as _};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use crate::film::{self, FilmError, Image, REL_MSE_EPSILON};
+use crate::integrators::{
+    self, BiasCorrection, Budget, IntegratorSettings, PathSettings, RenderError, RenderOutput,
+    RenderSettings, RestirDiSettings, RestirDiStats,
+};
+use crate::lights::LightSamplerKind;
+use crate::scene::{self, generate};
+use crate::world::{World, WorldError};
+
+/// Errors of the benchmark.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// A setting out of range.
+    #[error("invalid benchmark setting: {0}")]
+    InvalidSetting(String),
+    /// Building a scene's ray-tracing structure failed.
+    #[error("{lights} lights: {source}")]
+    World {
+        /// The light count of the scene.
+        lights: usize,
+        /// The cause.
+        source: WorldError,
+    },
+    /// A render failed.
+    #[error("{lights} lights, {what}: {source}")]
+    Render {
+        /// The light count of the scene.
+        lights: usize,
+        /// Which render.
+        what: String,
+        /// The cause.
+        source: RenderError,
+    },
+    /// Comparing images failed (a NaN or infinite pixel).
+    #[error("{lights} lights, {what}: {source}")]
+    Compare {
+        /// The light count of the scene.
+        lights: usize,
+        /// Which comparison.
+        what: String,
+        /// The cause.
+        source: FilmError,
+    },
+}
+
+/// The settings of one benchmark run. The defaults are those of `restir bench`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchSettings {
+    /// Emissive triangle counts of the scenes. Default 1 000, 32 000, 1 000 000.
+    pub lights: Vec<usize>,
+    /// Image width in pixels. Default 160.
+    pub width: u32,
+    /// Image height in pixels. Default 90.
+    pub height: u32,
+    /// Seconds each method renders per repeat. Default 3.
+    pub seconds: f64,
+    /// Samples per pixel of the reference (split in two halves; must be even). Default 2048.
+    pub reference_spp: u32,
+    /// Seed of the renders. Default 0.
+    pub seed: u64,
+    /// Seed of the scene generator. Default 1 (the seed of `restir generate`).
+    pub scene_seed: u64,
+    /// Worker threads; 0 uses every core. Default 0.
+    pub threads: usize,
+    /// Equal-time measurements per method and light count (median reported). Default 1.
+    pub repeat: u32,
+}
+
+impl Default for BenchSettings {
+    fn default() -> Self {
+        BenchSettings {
+            lights: vec![1_000, 32_000, 1_000_000],
+            width: 160,
+            height: 90,
+            seconds: 3.0,
+            reference_spp: 2048,
+            seed: 0,
+            scene_seed: 1,
+            threads: 0,
+            repeat: 1,
+        }
+    }
+}
+
+/// Largest accepted light count (memory bounds the generator).
+pub const MAX_LIGHTS: usize = 50_000_000;
+
+impl BenchSettings {
+    /// Checks every setting's range.
+    pub fn validate(&self) -> Result<(), BenchError> {
+        let bad = |m: String| Err(BenchError::InvalidSetting(m));
+        if self.lights.is_empty() {
+            return bad("no light counts".into());
+        }
+        if let Some(n) = self.lights.iter().find(|&&n| n == 0 || n > MAX_LIGHTS) {
+            return bad(format!("light count {n} outside 1 to {MAX_LIGHTS}"));
+        }
+        if self.width == 0 || self.height == 0 {
+            return bad(format!("image size {}x{}", self.width, self.height));
+        }
+        if !(self.seconds > 0.0 && self.seconds.is_finite()) {
+            return bad(format!("{} seconds per method", self.seconds));
+        }
+        if self.reference_spp < 2 || self.reference_spp % 2 != 0 {
+            return bad(format!(
+                "reference spp {} must be even and at least 2 (two halves)",
+                self.reference_spp
+            ));
+        }
+        if self.repeat == 0 {
+            return bad("repeat must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// The methods compared, in table order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Path tracer, `max_depth = 1`, uniform light selection.
+    PathUniform,
+    /// Path tracer, `max_depth = 1`, power light selection (the baseline of the ratios).
+    PathPower,
+    /// Plain RIS with M candidates: ReSTIR DI without temporal, spatial or visibility reuse.
+    Ris,
+    /// ReSTIR DI, bias correction `none` (1/M weights; biased).
+    RestirNone,
+    /// ReSTIR DI, bias correction `talbot`.
+    RestirTalbot,
+    /// ReSTIR DI, bias correction `pairwise`.
+    RestirPairwise,
+}
+
+impl Method {
+    /// Every method, in table order.
+    pub const ALL: [Method; 6] = [
+        Method::PathUniform,
+        Method::PathPower,
+        Method::Ris,
+        Method::RestirNone,
+        Method::RestirTalbot,
+        Method::RestirPairwise,
+    ];
+
+    /// The method's name in the table.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::PathUniform => "path, uniform",
+            Method::PathPower => "path, power",
+            Method::Ris => "RIS (no reuse)",
+            Method::RestirNone => "ReSTIR DI, none",
+            Method::RestirTalbot => "ReSTIR DI, talbot",
+            Method::RestirPairwise => "ReSTIR DI, pairwise",
+        }
+    }
+
+    /// True for the ReSTIR DI configurations with temporal and spatial reuse.
+    pub fn is_restir(self) -> bool {
+        matches!(
+            self,
+            Method::RestirNone | Method::RestirTalbot | Method::RestirPairwise
+        )
+    }
+
+    /// The integrator settings of the method (every other setting at its default).
+    pub fn integrator(self) -> IntegratorSettings {
+        let path = |light_sampler| {
+            IntegratorSettings::Path(PathSettings {
+                max_depth: 1,
+                light_sampler,
+                ..PathSettings::default()
+            })
+        };
+        let restir = |bias_correction| {
+            IntegratorSettings::RestirDi(RestirDiSettings {
+                bias_correction,
+                ..RestirDiSettings::default()
+            })
+        };
+        match self {
+            Method::PathUniform => path(LightSamplerKind::Uniform),
+            Method::PathPower => path(LightSamplerKind::Power),
+            Method::Ris => IntegratorSettings::RestirDi(RestirDiSettings {
+                temporal: false,
+                spatial_passes: 0,
+                visibility_reuse: false,
+                ..RestirDiSettings::default()
+            }),
+            Method::RestirNone => restir(BiasCorrection::None),
+            Method::RestirTalbot => restir(BiasCorrection::Talbot),
+            Method::RestirPairwise => restir(BiasCorrection::Pairwise),
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The reference of one light count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceInfo {
+    /// Samples per pixel of the whole reference.
+    pub spp: u32,
+    /// Seconds spent rendering it (both halves).
+    pub seconds: f64,
+    /// The reference's own relMSE, estimated from its two halves.
+    pub rel_mse: f64,
+}
+
+/// One equal-time measurement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Run {
+    /// relMSE against the reference, as measured.
+    pub rel_mse: f64,
+    /// Iterations (samples per pixel) completed in the time budget.
+    pub iterations: u32,
+    /// Wall-clock seconds of the render.
+    pub seconds: f64,
+    /// ReSTIR DI's ray counters, for the ReSTIR methods.
+    pub restir_di: Option<RestirDiStats>,
+}
+
+impl Run {
+    /// Seconds per iteration.
+    pub fn seconds_per_iteration(&self) -> f64 {
+        self.seconds / f64::from(self.iterations.max(1))
+    }
+}
+
+/// The measurements of one method at one light count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodResult {
+    /// The method.
+    pub method: Method,
+    /// One entry per repeat, in repeat order.
+    pub runs: Vec<Run>,
+}
+
+impl MethodResult {
+    /// Median measured relMSE over the repeats.
+    pub fn rel_mse(&self) -> f64 {
+        median(&self.runs.iter().map(|r| r.rel_mse).collect::<Vec<_>>()).unwrap_or(f64::NAN)
+    }
+
+    /// Median iterations over the repeats.
+    pub fn iterations(&self) -> f64 {
+        median(
+            &self
+                .runs
+                .iter()
+                .map(|r| f64::from(r.iterations))
+                .collect::<Vec<_>>(),
+        )
+        .unwrap_or(f64::NAN)
+    }
+
+    /// Median seconds per iteration over the repeats.
+    pub fn seconds_per_iteration(&self) -> f64 {
+        median(
+            &self
+                .runs
+                .iter()
+                .map(Run::seconds_per_iteration)
+                .collect::<Vec<_>>(),
+        )
+        .unwrap_or(f64::NAN)
+    }
+
+    /// Rays per pixel per iteration by ReSTIR DI stage (primary, visibility reuse, MIS shadow
+    /// rays, shading), summed over the repeats; `None` for the path tracer.
+    pub fn restir_rays_per_pixel(&self, pixels: u64) -> Option<[f64; 4]> {
+        let mut total = [0u64; 4];
+        let mut iterations = 0u64;
+        for r in &self.runs {
+            let s = r.restir_di?;
+            total[0] += s.primary_rays;
+            total[1] += s.visibility_rays;
+            total[2] += s.mis_shadow_rays;
+            total[3] += s.shading_rays;
+            iterations += u64::from(r.iterations);
+        }
+        let d = (iterations * pixels).max(1) as f64;
+        Some(total.map(|t| t as f64 / d))
+    }
+}
+
+/// Every measurement at one light count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightCountResult {
+    /// Emissive triangles in the scene.
+    pub lights: usize,
+    /// The reference.
+    pub reference: ReferenceInfo,
+    /// One entry per [`Method`], in [`Method::ALL`] order.
+    pub methods: Vec<MethodResult>,
+}
+
+impl LightCountResult {
+    /// The measurements of `method`.
+    pub fn method(&self, method: Method) -> Option<&MethodResult> {
+        self.methods.iter().find(|m| m.method == method)
+    }
+
+    /// The median relMSE of `method` with the reference's own relMSE subtracted (floored at
+    /// zero).
+    pub fn corrected_rel_mse(&self, method: Method) -> Option<f64> {
+        self.method(method)
+            .map(|m| (m.rel_mse() - self.reference.rel_mse).max(0.0))
+    }
+
+    /// Reference-corrected relMSE of `method` over that of the power-selection path tracer
+    /// (the "ratio" column; below 1 is better than the path tracer).
+    pub fn ratio_to_path_power(&self, method: Method) -> Option<f64> {
+        let base = self.corrected_rel_mse(Method::PathPower)?;
+        let e = self.corrected_rel_mse(method)?;
+        (base > 0.0).then(|| e / base)
+    }
+}
+
+/// What the results file says about the machine.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MachineInfo {
+    /// CPU model name (from the kernel's CPU information, "unknown CPU" when unavailable).
+    pub cpu_model: String,
+    /// Logical cores available to this process.
+    pub cores: usize,
+    /// The `restir` version.
+    pub restir_version: String,
+    /// The Embree version traced with (filled once a world exists).
+    pub embree_version: String,
+    /// UTC date of the run, `YYYY-MM-DD`.
+    pub date: String,
+}
+
+impl MachineInfo {
+    /// Reads the CPU model and core count of this machine and today's date.
+    pub fn detect() -> MachineInfo {
+        let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|s| cpu_model_from_cpuinfo(&s))
+            .unwrap_or_else(|| "unknown CPU".to_string());
+        let cores = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
+        let days = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_secs() / 86_400)
+            .unwrap_or(0);
+        MachineInfo {
+            cpu_model,
+            cores,
+            restir_version: env!("CARGO_PKG_VERSION").to_string(),
+            embree_version: String::new(),
+            date: civil_date(days as i64),
+        }
+    }
+
+    /// A file-name-safe name of the machine: the CPU model in lower case, words joined by `-`,
+    /// and the core count (e.g. `intel-r-xeon-r-processor-2c`).
+    pub fn slug(&self) -> String {
+        let mut s = String::new();
+        for word in self
+            .cpu_model
+            .split(|c: char| !c.is_ascii_alphanumeric())
+            .filter(|w| !w.is_empty())
+        {
+            s.push_str(&word.to_ascii_lowercase());
+            s.push('-');
+        }
+        format!("{s}{}c", self.cores)
+    }
+}
+
+/// The first `model name` of a `/proc/cpuinfo` text.
+pub fn cpu_model_from_cpuinfo(cpuinfo: &str) -> Option<String> {
+    cpuinfo.lines().find_map(|line| {
+        let (key, value) = line.split_once(':')?;
+        (key.trim() == "model name" && !value.trim().is_empty()).then(|| value.trim().to_string())
+    })
+}
+
+/// `YYYY-MM-DD` of the day `days` after 1970-01-01 (proleptic Gregorian; H. Hinnant's
+/// `civil_from_days`).
+pub fn civil_date(days: i64) -> String {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+/// The median of `values` (mean of the middle two for an even count); `None` when empty or when
+/// a value is NaN.
+pub fn median(values: &[f64]) -> Option<f64> {
+    if values.is_empty() || values.iter().any(|v| v.is_nan()) {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// The relMSE of the mean of two independent half references `a` and `b`, estimated from their
+/// difference: with per-pixel noise variance σ² in each half, E[(a − b)²] = 2σ² and the mean
+/// has variance σ²/2, so the estimate is mean over pixels and RGB of (a − b)² / (4 (r² + ε)),
+/// r = (a + b)/2, ε = [`REL_MSE_EPSILON`]. Returns the estimate and the reference image r.
+pub fn half_reference_rel_mse(a: &Image, b: &Image) -> Result<(f64, Image), FilmError> {
+    // rel_mse checks sizes and finiteness.
+    film::rel_mse(a, b)?;
+    let (ra, rb) = (a.rgb()?, b.rgb()?);
+    let mut sum = 0.0f64;
+    let mut mean = Vec::with_capacity(ra.len());
+    for (pa, pb) in ra.iter().zip(&rb) {
+        let mut m = [0f32; 3];
+        for c in 0..3 {
+            let (x, y) = (f64::from(pa[c]), f64::from(pb[c]));
+            let r = 0.5 * (x + y);
+            sum += (x - y) * (x - y) / (4.0 * (r * r + REL_MSE_EPSILON));
+            m[c] = r as f32;
+        }
+        mean.push(m);
+    }
+    let estimate = sum / (3 * ra.len().max(1)) as f64;
+    Ok((estimate, Image::from_rgb(a.width(), a.height(), &mean)?))
+}
+
+/// A seed for `role` (0: test runs, 1 and 2: reference halves) and `index` (the repeat), mixed
+/// from `seed` by SplitMix64 so that different roles never share random streams.
+pub fn derive_seed(seed: u64, role: u64, index: u64) -> u64 {
+    let mut z =
+        seed ^ role.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    for _ in 0..2 {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+    }
+    z
+}
+
+/// A finished benchmark.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchReport {
+    /// The settings it ran with.
+    pub settings: BenchSettings,
+    /// The machine.
+    pub machine: MachineInfo,
+    /// The command line that ran it, as it should be quoted in the results file.
+    pub command_line: String,
+    /// Total wall-clock seconds.
+    pub seconds: f64,
+    /// One entry per light count, in settings order.
+    pub results: Vec<LightCountResult>,
+}
+
+/// Runs the benchmark. `log` receives one line per finished render (for progress output).
+pub fn run(
+    settings: &BenchSettings,
+    command_line: &str,
+    log: &mut dyn FnMut(&str),
+) -> Result<BenchReport, BenchError> {
+    settings.validate()?;
+    let start = Instant::now();
+    let mut machine = MachineInfo::detect();
+    let mut results = Vec::with_capacity(settings.lights.len());
+    for &lights in &settings.lights {
+        let scene = generate::many_lights(lights, settings.scene_seed);
+        let camera = scene::select_camera(&scene.cameras, None, &scene.bounds())
+            .unwrap_or_else(|_| scene::Camera::framing(&scene.bounds()));
+        let world = World::new(scene).map_err(|source| BenchError::World { lights, source })?;
+        machine.embree_version = world.embree_version().to_string();
+        let render = |integrator: IntegratorSettings,
+                      budget: Budget,
+                      seed: u64,
+                      what: &str|
+         -> Result<RenderOutput, BenchError> {
+            let s = RenderSettings {
+                width: settings.width,
+                height: settings.height,
+                budget,
+                seed,
+                threads: settings.threads,
+                camera: camera.clone(),
+                aovs: Default::default(),
+                integrator,
+            };
+            integrators::render(&world, &s, &mut |_| true).map_err(|source| BenchError::Render {
+                lights,
+                what: what.to_string(),
+                source,
+            })
+        };
+        // 1. The reference, as two independent halves.
+        let half = Budget::Samples(settings.reference_spp / 2);
+        let reference_method = Method::PathPower.integrator();
+        let a = render(
+            reference_method.clone(),
+            half,
+            derive_seed(settings.seed, 1, 0),
+            "reference",
+        )?;
+        let b = render(
+            reference_method,
+            half,
+            derive_seed(settings.seed, 2, 0),
+            "reference",
+        )?;
+        let (ref_rel_mse, reference) =
+            half_reference_rel_mse(&a.image, &b.image).map_err(|source| BenchError::Compare {
+                lights,
+                what: "reference halves".into(),
+                source,
+            })?;
+        let reference_info = ReferenceInfo {
+            spp: settings.reference_spp,
+            seconds: a.stats.seconds + b.stats.seconds,
+            rel_mse: ref_rel_mse,
+        };
+        log(&format!(
+            "{lights} lights: reference {} spp in {:.1} s, own relMSE {:.3e}",
+            reference_info.spp, reference_info.seconds, reference_info.rel_mse
+        ));
+        // 2. Equal-time renders.
+        let mut methods = Vec::with_capacity(Method::ALL.len());
+        for method in Method::ALL {
+            let mut runs = Vec::with_capacity(settings.repeat as usize);
+            for repeat in 0..settings.repeat {
+                let out = render(
+                    method.integrator(),
+                    Budget::Seconds(settings.seconds),
+                    derive_seed(settings.seed, 0, u64::from(repeat)),
+                    method.name(),
+                )?;
+                let rel_mse = film::rel_mse(&out.image, &reference).map_err(|source| {
+                    BenchError::Compare {
+                        lights,
+                        what: method.name().into(),
+                        source,
+                    }
+                })?;
+                let run = Run {
+                    rel_mse,
+                    iterations: out.stats.iterations,
+                    seconds: out.stats.seconds,
+                    restir_di: out.restir_di,
+                };
+                log(&format!(
+                    "{lights} lights: {method} (repeat {}): relMSE {rel_mse:.3e}, {} iterations, {:.1} ms/iteration",
+                    repeat + 1,
+                    run.iterations,
+                    1e3 * run.seconds_per_iteration()
+                ));
+                runs.push(run);
+            }
+            methods.push(MethodResult { method, runs });
+        }
+        results.push(LightCountResult {
+            lights,
+            reference: reference_info,
+            methods,
+        });
+    }
+    Ok(BenchReport {
+        settings: settings.clone(),
+        machine,
+        command_line: command_line.to_string(),
+        seconds: start.elapsed().as_secs_f64(),
+        results,
+    })
+}
+
+/// `n` with thousands grouped by a thin space-free comma (`1,000,000`).
+fn group_thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// A ratio as `0.123x`, or `n/a`.
+fn format_ratio(r: Option<f64>) -> String {
+    match r {
+        Some(r) if r.is_finite() => format!("{r:.3}x"),
+        _ => "n/a".to_string(),
+    }
+}
+
+impl BenchReport {
+    /// The main table, Markdown: one row per (light count, method) with the measured relMSE,
+    /// the relMSE less the reference's own, iterations, time per iteration and the ratio to the
+    /// power-selection path tracer.
+    pub fn table(&self) -> String {
+        let mut t = String::new();
+        t.push_str("| lights | method | relMSE | relMSE − ref | iterations | ms/iteration | vs path, power |\n");
+        t.push_str("|---:|:---|---:|---:|---:|---:|---:|\n");
+        for lc in &self.results {
+            for m in &lc.methods {
+                let _ = writeln!(
+                    t,
+                    "| {} | {} | {:.4e} | {:.4e} | {} | {:.1} | {} |",
+                    group_thousands(lc.lights),
+                    m.method,
+                    m.rel_mse(),
+                    lc.corrected_rel_mse(m.method).unwrap_or(f64::NAN),
+                    format_number(m.iterations()),
+                    1e3 * m.seconds_per_iteration(),
+                    format_ratio(lc.ratio_to_path_power(m.method)),
+                );
+            }
+        }
+        t
+    }
+
+    /// The reference table: per light count, spp, seconds, own relMSE and its share of the
+    /// power path tracer's measured relMSE.
+    pub fn reference_table(&self) -> String {
+        let mut t = String::new();
+        t.push_str("| lights | reference spp | seconds | own relMSE | share of path-power relMSE | share of best ReSTIR relMSE |\n");
+        t.push_str("|---:|---:|---:|---:|---:|---:|\n");
+        for lc in &self.results {
+            let share = |m: Option<f64>| match m {
+                Some(m) if m > 0.0 => format!("{:.1}%", 100.0 * lc.reference.rel_mse / m),
+                _ => "n/a".to_string(),
+            };
+            let best_restir = lc
+                .methods
+                .iter()
+                .filter(|m| m.method.is_restir() && m.method != Method::RestirNone)
+                .map(MethodResult::rel_mse)
+                .fold(None, |acc: Option<f64>, e| {
+                    Some(acc.map_or(e, |a| a.min(e)))
+                });
+            let _ = writeln!(
+                t,
+                "| {} | {} | {:.1} | {:.3e} | {} | {} |",
+                group_thousands(lc.lights),
+                lc.reference.spp,
+                lc.reference.seconds,
+                lc.reference.rel_mse,
+                share(lc.method(Method::PathPower).map(MethodResult::rel_mse)),
+                share(best_restir),
+            );
+        }
+        t
+    }
+
+    /// Time per iteration of each method at every light count, and its growth relative to the
+    /// first (smallest) light count.
+    pub fn timing_table(&self) -> String {
+        let mut t = String::from("| method |");
+        let mut sep = String::from("|:---|");
+        for lc in &self.results {
+            let _ = write!(t, " ms/iter @ {} |", group_thousands(lc.lights));
+            sep.push_str("---:|");
+        }
+        if let (Some(first), true) = (self.results.first(), self.results.len() > 1) {
+            for lc in &self.results[1..] {
+                let _ = write!(
+                    t,
+                    " {} / {} |",
+                    group_thousands(lc.lights),
+                    group_thousands(first.lights)
+                );
+                sep.push_str("---:|");
+            }
+        }
+        t.push('\n');
+        t.push_str(&sep);
+        t.push('\n');
+        for method in Method::ALL {
+            let times: Vec<Option<f64>> = self
+                .results
+                .iter()
+                .map(|lc| lc.method(method).map(MethodResult::seconds_per_iteration))
+                .collect();
+            let _ = write!(t, "| {method} |");
+            for s in &times {
+                match s {
+                    Some(s) => {
+                        let _ = write!(t, " {:.1} |", 1e3 * s);
+                    }
+                    None => t.push_str(" n/a |"),
+                }
+            }
+            if times.len() > 1 {
+                for s in &times[1..] {
+                    let r = match (times[0], *s) {
+                        (Some(a), Some(b)) if a > 0.0 => Some(b / a),
+                        _ => None,
+                    };
+                    let _ = write!(t, " {} |", format_ratio(r));
+                }
+            }
+            t.push('\n');
+        }
+        t
+    }
+
+    /// ReSTIR DI rays per pixel per iteration, by stage.
+    pub fn rays_table(&self) -> String {
+        let pixels = u64::from(self.settings.width) * u64::from(self.settings.height);
+        let mut t = String::new();
+        t.push_str("| lights | method | primary | visibility reuse | MIS shadow | shading |\n");
+        t.push_str("|---:|:---|---:|---:|---:|---:|\n");
+        for lc in &self.results {
+            for m in &lc.methods {
+                if let Some(r) = m.restir_rays_per_pixel(pixels) {
+                    let _ = writeln!(
+                        t,
+                        "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                        group_thousands(lc.lights),
+                        m.method,
+                        r[0],
+                        r[1],
+                        r[2],
+                        r[3]
+                    );
+                }
+            }
+        }
+        t
+    }
+
+    /// The whole results file, Markdown.
+    pub fn to_markdown(&self) -> String {
+        let s = &self.settings;
+        let m = &self.machine;
+        let mut out = String::new();
+        let _ = writeln!(out, "# ReSTIR DI benchmark: {}\n", m.slug());
+        let _ = writeln!(out, "- Machine: {}, {} logical cores", m.cpu_model, m.cores);
+        let _ = writeln!(
+            out,
+            "- restir {}, Embree {}",
+            m.restir_version, m.embree_version
+        );
+        let _ = writeln!(out, "- Date (UTC): {}", m.date);
+        let _ = writeln!(out, "- Command: `{}`", self.command_line);
+        let _ = writeln!(
+            out,
+            "- Scenes: `many_lights(n, {})` at {}x{}, camera \"overview\"; {} s per method, {} repeat(s) (median), seed {}, threads {}",
+            s.scene_seed,
+            s.width,
+            s.height,
+            s.seconds,
+            s.repeat,
+            s.seed,
+            if s.threads == 0 { "all".to_string() } else { s.threads.to_string() }
+        );
+        let _ = writeln!(out, "- Total time: {:.0} s\n", self.seconds);
+        out.push_str("## Equal-time error\n\n");
+        out.push_str(
+            "relMSE = mean of (t − r)² / (r² + 0.01) over pixels and RGB against the reference; \
+             \"relMSE − ref\" subtracts the reference's own relMSE (below); the ratio is of the \
+             latter to the power-selection path tracer's (below 1 is better). \
+             All path tracers use `max_depth = 1`; RIS is ReSTIR DI with temporal, spatial and \
+             visibility reuse off (32 light candidates); the ReSTIR rows use the default \
+             settings (32 candidates, visibility reuse, temporal reuse with M cap 20, one spatial \
+             pass of 5 neighbours in 30 px).\n\n",
+        );
+        out.push_str(&self.table());
+        out.push_str("\n## Reference\n\n");
+        out.push_str(
+            "Path tracer, `max_depth = 1`, power light selection, rendered as two independent \
+             halves; its own relMSE is estimated from their difference and should be a small \
+             share of the errors measured.\n\n",
+        );
+        out.push_str(&self.reference_table());
+        out.push_str("\n## Time per iteration\n\n");
+        out.push_str(
+            "Wall-clock time of the equal-time renders divided by the iterations done (each \
+             iteration of ReSTIR DI is a whole frame: G-buffer, candidates, visibility, temporal, \
+             spatial, shading), and its growth with the light count.\n\n",
+        );
+        out.push_str(&self.timing_table());
+        out.push_str("\n## ReSTIR DI rays per pixel per iteration\n\n");
+        out.push_str(&self.rays_table());
+        out
+    }
+}
+
+/// An iteration count: integral when it is one, else with one decimal (medians of two).
+fn format_number(x: f64) -> String {
+    if x.fract() == 0.0 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:.1}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_odd_even_and_bad_inputs() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[7.0]), Some(7.0));
+        assert_eq!(median(&[]), None);
+        assert_eq!(median(&[1.0, f64::NAN]), None);
+    }
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_date(0), "1970-01-01");
+        assert_eq!(civil_date(59), "1970-03-01");
+        assert_eq!(civil_date(11_016), "2000-02-29");
+        assert_eq!(civil_date(19_723), "2024-01-01");
+        assert_eq!(civil_date(-1), "1969-12-31");
+    }
+
+    #[test]
+    fn cpu_model_and_slug() {
+        let text = "processor\t: 0\nvendor_id\t: GenuineIntel\nmodel name\t: Intel(R) Xeon(R) Gold 6230\nflags\t: fpu\n";
+        let model = cpu_model_from_cpuinfo(text);
+        assert_eq!(model.as_deref(), Some("Intel(R) Xeon(R) Gold 6230"));
+        assert_eq!(cpu_model_from_cpuinfo("processor : 0\n"), None);
+        let m = MachineInfo {
+            cpu_model: model.unwrap_or_default(),
+            cores: 2,
+            restir_version: "0.1.0".into(),
+            embree_version: "3.13.5".into(),
+            date: "2024-01-01".into(),
+        };
+        assert_eq!(m.slug(), "intel-r-xeon-r-gold-6230-2c");
+    }
+
+    #[test]
+    fn seeds_differ_by_role_and_index() {
+        let seeds = [
+            derive_seed(0, 0, 0),
+            derive_seed(0, 0, 1),
+            derive_seed(0, 1, 0),
+            derive_seed(0, 2, 0),
+            derive_seed(1, 0, 0),
+        ];
+        for i in 0..seeds.len() {
+            for j in i + 1..seeds.len() {
+                assert_ne!(seeds[i], seeds[j], "seeds {i} and {j} collide");
+            }
+        }
+        assert_eq!(derive_seed(5, 1, 3), derive_seed(5, 1, 3));
+    }
+
+    #[test]
+    fn half_reference_estimate_is_exact_on_known_images() {
+        // Halves 1 ± d in every channel: r = 1, estimate (2d)² / (4 (1 + ε)) = d² / (1 + ε).
+        let d = 0.1f32;
+        let a = Image::from_rgb(2, 1, &[[1.0 + d; 3]; 2]).expect("image");
+        let b = Image::from_rgb(2, 1, &[[1.0 - d; 3]; 2]).expect("image");
+        let (e, r) = half_reference_rel_mse(&a, &b).expect("estimate");
+        let expected = f64::from(d) * f64::from(d) / (1.0 + REL_MSE_EPSILON);
+        assert!((e - expected).abs() < 1e-6, "expected {expected}, got {e}");
+        assert_eq!(r.rgb().expect("rgb"), vec![[1.0f32; 3]; 2]);
+        let (zero, _) = half_reference_rel_mse(&a, &a).expect("estimate");
+        assert_eq!(zero, 0.0);
+        let small = Image::from_rgb(1, 1, &[[1.0; 3]]).expect("image");
+        assert!(half_reference_rel_mse(&a, &small).is_err());
+    }
+
+    #[test]
+    fn half_reference_estimate_matches_true_error_statistically() {
+        // Halves = truth + independent N(0, σ²)-like noise (sums of uniforms); the estimate
+        // must match the mean's actual relMSE against the truth. 30 000 values: the relative
+        // standard error of either is about 1%, the tolerance 6% is > 4 standard errors
+        // (significance < 1e-4), and a factor-of-2 error (e.g. dividing by 2 instead of 4)
+        // would be caught.
+        let mut rng = crate::sampling::Rng::new(7, 11);
+        let n = 10_000usize;
+        let truth = 0.5f64;
+        let mut noise = || {
+            let s: f32 = (0..4).map(|_| rng.next_f32() - 0.5).sum();
+            0.1 * s
+        };
+        let a: Vec<[f32; 3]> = (0..n)
+            .map(|_| [0; 3].map(|_| truth as f32 + noise()))
+            .collect();
+        let b: Vec<[f32; 3]> = (0..n)
+            .map(|_| [0; 3].map(|_| truth as f32 + noise()))
+            .collect();
+        let ia = Image::from_rgb(n as u32, 1, &a).expect("image");
+        let ib = Image::from_rgb(n as u32, 1, &b).expect("image");
+        let (estimate, reference) = half_reference_rel_mse(&ia, &ib).expect("estimate");
+        let t = Image::from_rgb(n as u32, 1, &vec![[truth as f32; 3]; n]).expect("image");
+        let actual = film::rel_mse(&reference, &t).expect("rel_mse");
+        assert!(
+            (estimate / actual - 1.0).abs() < 0.06,
+            "expected the estimate {estimate:.4e} within 6% of the actual relMSE {actual:.4e}"
+        );
+    }
+
+    fn fake_report() -> BenchReport {
+        let run = |rel_mse, iterations| Run {
+            rel_mse,
+            iterations,
+            seconds: 1.0,
+            restir_di: None,
+        };
+        let results = [1000usize, 1_000_000]
+            .into_iter()
+            .map(|lights| LightCountResult {
+                lights,
+                reference: ReferenceInfo {
+                    spp: 64,
+                    seconds: 2.0,
+                    rel_mse: 0.001,
+                },
+                methods: Method::ALL
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, method)| MethodResult {
+                        method,
+                        runs: vec![
+                            run(0.1 / (i + 1) as f64 + 0.001, 10),
+                            run(0.5, 20),
+                            run(0.0, 30),
+                        ],
+                    })
+                    .collect(),
+            })
+            .collect();
+        BenchReport {
+            settings: BenchSettings::default(),
+            machine: MachineInfo {
+                cpu_model: "Test CPU".into(),
+                cores: 2,
+                restir_version: "0.1.0".into(),
+                embree_version: "3.13.5".into(),
+                date: "2024-01-01".into(),
+            },
+            command_line: "restir bench".into(),
+            seconds: 10.0,
+            results,
+        }
+    }
+
+    #[test]
+    fn table_formatting_medians_and_ratios() {
+        let report = fake_report();
+        let table = report.table();
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 2 + 2 * Method::ALL.len(), "table:\n{table}");
+        // Median of (0.1/(i+1) + 0.001, 0.5, 0) is the first run; path, power is i = 1:
+        // corrected 0.05, RIS (i = 2) corrected 0.1/3, ratio 2/3.
+        let ris = lines
+            .iter()
+            .find(|l| l.starts_with("| 1,000 | RIS (no reuse) |"))
+            .expect("RIS row at 1,000 lights");
+        assert!(ris.contains("| 3.4333e-2 |"), "row: {ris}");
+        assert!(ris.contains("| 3.3333e-2 |"), "row: {ris}");
+        assert!(ris.contains("| 20 | 50.0 | 0.667x |"), "row: {ris}");
+        let power = lines
+            .iter()
+            .find(|l| l.starts_with("| 1,000,000 | path, power |"))
+            .expect("power row at 1M lights");
+        assert!(power.ends_with("| 1.000x |"), "row: {power}");
+        let md = report.to_markdown();
+        for needle in [
+            "Test CPU, 2 logical cores",
+            "Embree 3.13.5",
+            "2024-01-01",
+            "`restir bench`",
+            "| 1,000,000 / 1,000 |",
+        ] {
+            assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
+        }
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        assert!(BenchSettings::default().validate().is_ok());
+        for bad in [
+            BenchSettings {
+                lights: vec![],
+                ..Default::default()
+            },
+            BenchSettings {
+                lights: vec![0],
+                ..Default::default()
+            },
+            BenchSettings {
+                reference_spp: 3,
+                ..Default::default()
+            },
+            BenchSettings {
+                seconds: 0.0,
+                ..Default::default()
+            },
+            BenchSettings {
+                repeat: 0,
+                ..Default::default()
+            },
+            BenchSettings {
+                width: 0,
+                ..Default::default()
+            },
+        ] {
+            assert!(
+                matches!(bad.validate(), Err(BenchError::InvalidSetting(_))),
+                "{bad:?} passed validation"
+            );
+        }
+    }
+
+    #[test]
+    fn smoke_end_to_end() {
+        let settings = BenchSettings {
+            lights: vec![100],
+            width: 16,
+            height: 16,
+            seconds: 0.2,
+            reference_spp: 32,
+            threads: 2,
+            ..Default::default()
+        };
+        let mut lines = 0;
+        let report = run(&settings, "restir bench --lights 100", &mut |_| lines += 1).expect("run");
+        assert_eq!(lines, 1 + Method::ALL.len());
+        let lc = &report.results[0];
+        assert!(lc.reference.rel_mse.is_finite() && lc.reference.rel_mse > 0.0);
+        for m in &lc.methods {
+            assert!(
+                m.rel_mse().is_finite() && m.rel_mse() > 0.0,
+                "{}: relMSE {}",
+                m.method,
+                m.rel_mse()
+            );
+            assert!(m.iterations() >= 1.0, "{}: no iteration", m.method);
+            assert_eq!(
+                m.runs[0].restir_di.is_some(),
+                m.method != Method::PathPower && m.method != Method::PathUniform
+            );
+        }
+        let table = report.table();
+        for method in Method::ALL {
+            let row = table
+                .lines()
+                .find(|l| l.starts_with(&format!("| 100 | {} |", method.name())))
+                .unwrap_or_else(|| panic!("no row for {method} in:\n{table}"));
+            assert!(
+                !row.contains("NaN") && !row.contains("inf"),
+                "non-finite numbers in {row}"
+            );
+        }
+        assert!(report
+            .to_markdown()
+            .contains(&report.machine.embree_version));
+    }
+}
