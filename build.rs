@@ -104,6 +104,8 @@ fn main() {
         println!("cargo:rustc-link-search=native={}", d.display());
     }
     println!("cargo:rustc-link-lib=dylib=embree{}", found.major);
+    // The C ABI's shared library carries a SONAME so that installs can version it.
+    println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,librestir.so.0");
 
     let mut builder = bindgen::Builder::default()
         .header("wrapper.h")

@@ -13,8 +13,6 @@ use restir::lights::LightSamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
 
-/// Largest accepted image side, in pixels.
-const MAX_IMAGE_SIDE: u32 = 16384;
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +36,9 @@ enum Command {
     },
     /// Write a generated scene (the default room, test scenes, or a many-light scene) as glTF.
     Generate(GenerateArgs),
+    /// Equal-time benchmark of ReSTIR DI against the path tracer on many-light scenes; writes a
+    /// Markdown results file.
+    Bench(BenchArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -56,10 +57,10 @@ struct RenderArgs {
     #[arg(short, long, default_value = "restir.exr")]
     output: PathBuf,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = integrators::DEFAULT_WIDTH)]
     width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 360)]
+    #[arg(long, default_value_t = integrators::DEFAULT_HEIGHT)]
     height: u32,
     /// Samples (iterations) per pixel.
     #[arg(long, conflicts_with = "time")]
@@ -130,6 +131,87 @@ struct RenderArgs {
 }
 
 #[derive(Args)]
+struct BenchArgs {
+    /// Emissive triangle counts, a comma list [default: 1000,32000,1000000].
+    #[arg(long, value_delimiter = ',')]
+    lights: Option<Vec<usize>>,
+    /// Image width in pixels [default: 160].
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels [default: 90].
+    #[arg(long)]
+    height: Option<u32>,
+    /// Seconds each method renders, per repeat [default: 3].
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Samples per pixel of the path-traced reference, even [default: 2048].
+    #[arg(long)]
+    reference_spp: Option<u32>,
+    /// Seed of the renders [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Seed of the scene generator [default: 1].
+    #[arg(long)]
+    scene_seed: Option<u64>,
+    /// Worker threads (0 = every core) [default: 0].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Equal-time measurements per method with different seeds; the median is reported
+    /// [default: 1].
+    #[arg(long)]
+    repeat: Option<u32>,
+    /// Markdown results file [default: bench/results-<machine>.md].
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
+
+/// The command line as typed, program name shortened to `restir`, arguments with spaces quoted.
+fn quoted_command_line() -> String {
+    let mut words = vec!["restir".to_string()];
+    for a in std::env::args().skip(1) {
+        if a.is_empty() || a.contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
+            words.push(format!("'{}'", a.replace('\'', "'\\''")));
+        } else {
+            words.push(a);
+        }
+    }
+    words.join(" ")
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    use restir::bench::{self, BenchSettings, MachineInfo};
+    let d = BenchSettings::default();
+    let settings = BenchSettings {
+        lights: args.lights.unwrap_or(d.lights),
+        width: args.width.unwrap_or(d.width),
+        height: args.height.unwrap_or(d.height),
+        seconds: args.seconds.unwrap_or(d.seconds),
+        reference_spp: args.reference_spp.unwrap_or(d.reference_spp),
+        seed: args.seed.unwrap_or(d.seed),
+        scene_seed: args.scene_seed.unwrap_or(d.scene_seed),
+        threads: args.threads.unwrap_or(d.threads),
+        repeat: args.repeat.unwrap_or(d.repeat),
+    };
+    check_size(settings.width, settings.height)?;
+    settings.validate()?;
+    let output = args.output.unwrap_or_else(|| {
+        PathBuf::from("bench").join(format!("results-{}.md", MachineInfo::detect().slug()))
+    });
+    let report = bench::run(&settings, &quoted_command_line(), &mut |line| {
+        eprintln!("{line}")
+    })?;
+    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    }
+    std::fs::write(&output, report.to_markdown())
+        .with_context(|| output.display().to_string())?;
+    print!("{}", report.table());
+    println!("\n{}", report.timing_table());
+    println!("-> {}", output.display());
+    Ok(())
+}
+
+#[derive(Args)]
 struct GenerateArgs {
     /// Which scene: default, cornell-box, punctual-lights, textured-emitter, many-light-room,
     /// glossy, or many-lights (with --emissive).
@@ -155,8 +237,11 @@ fn load_scene(path: Option<&Path>) -> Result<Scene> {
 
 fn check_size(width: u32, height: u32) -> Result<()> {
     for (name, v) in [("--width", width), ("--height", height)] {
-        if v == 0 || v > MAX_IMAGE_SIDE {
-            bail!("{name} {v} is out of range (1 to {MAX_IMAGE_SIDE})");
+        if v == 0 || v > integrators::MAX_IMAGE_SIDE {
+            bail!(
+                "{name} {v} is out of range (1 to {})",
+                integrators::MAX_IMAGE_SIDE
+            );
         }
     }
     Ok(())
@@ -175,7 +260,7 @@ fn render(args: RenderArgs) -> Result<()> {
         (_, Some(t)) => Budget::Seconds(t),
         (Some(0), _) => bail!("--spp must be at least 1"),
         (Some(n), None) => Budget::Samples(n),
-        (None, None) => Budget::Samples(16),
+        (None, None) => Budget::Samples(integrators::DEFAULT_SPP),
     };
     if !(args.exposure >= 0.0 && args.exposure.is_finite()) {
         bail!("--exposure {} must be a finite number >= 0", args.exposure);
@@ -364,6 +449,7 @@ fn main() -> ExitCode {
             .map(|s| print!("{}", scene::info::report(&s, &scene.display().to_string())))
             .map_err(Into::into),
         Command::Generate(a) => generate(a),
+        Command::Bench(a) => bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -92,7 +92,7 @@ fn missing_file_and_absurd_sizes_are_errors() {
     assert_one_line_error(&r, &["--height"]);
     let r = restir(&["render", "-o", &out, "--spp", "0"]);
     assert_one_line_error(&r, &["--spp"]);
-    let r = restir(&["render", "-o", &out, "--time", "-1"]);
+    let r = restir(&["render", "-o", &out, "--time=-1"]);
     assert_one_line_error(&r, &["--time"]);
     let r = restir(&["render", "-o", &out, "--camera", "nope"]);
     assert_one_line_error(&r, &["nope"]);

@@ -17,12 +17,10 @@ use crate::scene::select_camera;
 /// Largest accepted image side in pixels (the command line's limit).
 pub const RESTIR_MAX_IMAGE_SIDE: u32 = 16384;
 
-/// Image width when none is given (the command line's `--width` default).
-const DEFAULT_WIDTH: u32 = 640;
-/// Image height when none is given (the command line's `--height` default).
-const DEFAULT_HEIGHT: u32 = 360;
-/// Samples per pixel when none are given (the command line's `--spp` default).
-const DEFAULT_SPP: u32 = 16;
+use crate::integrators::{DEFAULT_HEIGHT, DEFAULT_SPP, DEFAULT_WIDTH};
+
+// The header needs a literal; it must equal the renderer's limit.
+const _: () = assert!(RESTIR_MAX_IMAGE_SIDE == crate::integrators::MAX_IMAGE_SIDE);
 
 /// Integrators (the `integrator` field of `restir_render_settings`). Stable values.
 #[repr(C)]

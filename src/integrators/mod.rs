@@ -7,6 +7,7 @@ pub mod restir_di;
 
 pub use path::{PathSettings, PathTracer};
 pub use render::{
+    DEFAULT_HEIGHT, DEFAULT_SPP, DEFAULT_WIDTH, MAX_IMAGE_SIDE,
     render, Budget, IntegratorSettings, Progress, RenderError, RenderOutput, RenderSettings,
     RenderStats,
 };

@@ -19,6 +19,15 @@ use crate::sampling::Rng;
 use crate::scene::Camera;
 use crate::world::World;
 
+/// Image width when none is given (the CLI's `--width`, the C API's default).
+pub const DEFAULT_WIDTH: u32 = 640;
+/// Image height when none is given.
+pub const DEFAULT_HEIGHT: u32 = 360;
+/// Samples per pixel when neither samples nor time are given.
+pub const DEFAULT_SPP: u32 = 16;
+/// Largest accepted image side, in pixels.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
 /// Which integrator renders, with its settings.
 #[derive(Clone, Debug, PartialEq)]
 pub enum IntegratorSettings {

@@ -108,6 +108,9 @@ mod tests {
         }
         // Mean of U(0,1) is 1/2 with standard error sqrt(1/12/n) ≈ 6.5e-4; allow 5 sigma.
         let mean = sum / n as f64;
-        assert!((mean - 0.5).abs() < 5.0 * (1.0f64 / 12.0 / n as f64).sqrt(), "mean {mean}");
+        assert!(
+            (mean - 0.5).abs() < 5.0 * (1.0f64 / 12.0 / n as f64).sqrt(),
+            "mean {mean}"
+        );
     }
 }
