@@ -234,15 +234,21 @@ pub struct ReferenceInfo {
     pub spp: u32,
     /// Seconds spent rendering it (both halves).
     pub seconds: f64,
-    /// The reference's own relMSE, estimated from its two halves.
+    /// The reference's own relMSE over every pixel, estimated from its two halves.
     pub rel_mse: f64,
+    /// The same over the surface pixels.
+    pub rel_mse_surfaces: f64,
+    /// Fraction of the pixels that are surface pixels.
+    pub surface_fraction: f64,
 }
 
 /// One equal-time measurement.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Run {
-    /// relMSE against the reference, as measured.
+    /// relMSE against the reference over every pixel, as measured.
     pub rel_mse: f64,
+    /// relMSE against the reference over the surface pixels only (see [`surface_mask`]).
+    pub rel_mse_surfaces: f64,
     /// Iterations (samples per pixel) completed in the time budget.
     pub iterations: u32,
     /// Wall-clock seconds of the render.
@@ -271,6 +277,18 @@ impl MethodResult {
     /// Median measured relMSE over the repeats.
     pub fn rel_mse(&self) -> f64 {
         median(&self.runs.iter().map(|r| r.rel_mse).collect::<Vec<_>>()).unwrap_or(f64::NAN)
+    }
+
+    /// Median measured relMSE over the surface pixels, over the repeats.
+    pub fn rel_mse_surfaces(&self) -> f64 {
+        median(
+            &self
+                .runs
+                .iter()
+                .map(|r| r.rel_mse_surfaces)
+                .collect::<Vec<_>>(),
+        )
+        .unwrap_or(f64::NAN)
     }
 
     /// Median iterations over the repeats.
@@ -332,18 +350,23 @@ impl LightCountResult {
         self.methods.iter().find(|m| m.method == method)
     }
 
-    /// The median relMSE of `method` with the reference's own relMSE subtracted (floored at
-    /// zero).
-    pub fn corrected_rel_mse(&self, method: Method) -> Option<f64> {
-        self.method(method)
-            .map(|m| (m.rel_mse() - self.reference.rel_mse).max(0.0))
+    /// The median relMSE of `method` (over every pixel, or the surface pixels only) with the
+    /// reference's own relMSE subtracted (floored at zero).
+    pub fn corrected_rel_mse(&self, method: Method, surfaces: bool) -> Option<f64> {
+        self.method(method).map(|m| {
+            if surfaces {
+                (m.rel_mse_surfaces() - self.reference.rel_mse_surfaces).max(0.0)
+            } else {
+                (m.rel_mse() - self.reference.rel_mse).max(0.0)
+            }
+        })
     }
 
     /// Reference-corrected relMSE of `method` over that of the power-selection path tracer
-    /// (the "ratio" column; below 1 is better than the path tracer).
-    pub fn ratio_to_path_power(&self, method: Method) -> Option<f64> {
-        let base = self.corrected_rel_mse(Method::PathPower)?;
-        let e = self.corrected_rel_mse(method)?;
+    /// (the "ratio" columns; below 1 is better than the path tracer).
+    pub fn ratio_to_path_power(&self, method: Method, surfaces: bool) -> Option<f64> {
+        let base = self.corrected_rel_mse(Method::PathPower, surfaces)?;
+        let e = self.corrected_rel_mse(method, surfaces)?;
         (base > 0.0).then(|| e / base)
     }
 }
@@ -444,25 +467,99 @@ pub fn median(values: &[f64]) -> Option<f64> {
 /// The relMSE of the mean of two independent half references `a` and `b`, estimated from their
 /// difference: with per-pixel noise variance σ² in each half, E[(a − b)²] = 2σ² and the mean
 /// has variance σ²/2, so the estimate is mean over pixels and RGB of (a − b)² / (4 (r² + ε)),
-/// r = (a + b)/2, ε = [`REL_MSE_EPSILON`]. Returns the estimate and the reference image r.
-pub fn half_reference_rel_mse(a: &Image, b: &Image) -> Result<(f64, Image), FilmError> {
+/// r = (a + b)/2, ε = [`REL_MSE_EPSILON`], over the pixels where `mask` is true (every pixel
+/// when `None`; 0 when no pixel is). Returns the estimate and the reference image r.
+pub fn half_reference_rel_mse(
+    a: &Image,
+    b: &Image,
+    mask: Option<&[bool]>,
+) -> Result<(f64, Image), FilmError> {
     // rel_mse checks sizes and finiteness.
     film::rel_mse(a, b)?;
     let (ra, rb) = (a.rgb()?, b.rgb()?);
-    let mut sum = 0.0f64;
+    let (mut sum, mut count) = (0.0f64, 0usize);
     let mut mean = Vec::with_capacity(ra.len());
-    for (pa, pb) in ra.iter().zip(&rb) {
+    for (i, (pa, pb)) in ra.iter().zip(&rb).enumerate() {
+        let counted = mask.map_or(true, |m| m.get(i).copied().unwrap_or(false));
         let mut m = [0f32; 3];
         for c in 0..3 {
             let (x, y) = (f64::from(pa[c]), f64::from(pb[c]));
             let r = 0.5 * (x + y);
-            sum += (x - y) * (x - y) / (4.0 * (r * r + REL_MSE_EPSILON));
+            if counted {
+                sum += (x - y) * (x - y) / (4.0 * (r * r + REL_MSE_EPSILON));
+            }
             m[c] = r as f32;
         }
+        count += usize::from(counted);
         mean.push(m);
     }
-    let estimate = sum / (3 * ra.len().max(1)) as f64;
+    let estimate = if count > 0 {
+        sum / (3 * count) as f64
+    } else {
+        0.0
+    };
     Ok((estimate, Image::from_rgb(a.width(), a.height(), &mean)?))
+}
+
+/// [`film::rel_mse`] over the pixels where `mask` is true only (0 when no pixel is).
+pub fn rel_mse_masked(test: &Image, reference: &Image, mask: &[bool]) -> Result<f64, FilmError> {
+    // rel_mse checks sizes and finiteness.
+    film::rel_mse(test, reference)?;
+    let (t, r) = (test.rgb()?, reference.rgb()?);
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for ((pt, pr), _) in t.iter().zip(&r).zip(mask).filter(|(_, &m)| m) {
+        for c in 0..3 {
+            let (x, y) = (f64::from(pt[c]), f64::from(pr[c]));
+            sum += (x - y) * (x - y) / (y * y + REL_MSE_EPSILON);
+        }
+        count += 1;
+    }
+    Ok(if count > 0 {
+        sum / (3 * count) as f64
+    } else {
+        0.0
+    })
+}
+
+/// Stratified primary rays per pixel side of [`surface_mask`].
+pub const SURFACE_MASK_RAYS_PER_SIDE: u32 = 8;
+
+/// The surface pixels of an image: those where none of `per_side`² stratified primary rays
+/// hits an emitter. Emitters seen by the camera are noise of pixel antialiasing, the same for
+/// every light-sampling method (each spends one primary ray per iteration); leaving their pixels
+/// out measures the direct lighting of surfaces alone. Row-major, `width × height` entries.
+pub fn surface_mask(
+    world: &World,
+    camera: &scene::Camera,
+    width: u32,
+    height: u32,
+    per_side: u32,
+) -> Vec<bool> {
+    use rayon::prelude::*;
+    let per_side = per_side.max(1);
+    let inv = 1.0 / per_side as f32;
+    (0..width as usize * height as usize)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = ((i % width as usize) as f32, (i / width as usize) as f32);
+            (0..per_side * per_side).all(|k| {
+                let film = glam::Vec2::new(
+                    x + ((k % per_side) as f32 + 0.5) * inv,
+                    y + ((k / per_side) as f32 + 0.5) * inv,
+                );
+                let (origin, dir) = camera.generate_ray(film, width, height);
+                let ray = crate::embree::Ray::new(origin, dir, f32::INFINITY);
+                world.intersect(&ray).map_or(true, |hit| {
+                    let m = world.surface(&ray, &hit).material as usize;
+                    !world
+                        .scene
+                        .materials
+                        .get(m)
+                        .is_some_and(|m| m.is_emissive())
+                })
+            })
+        })
+        .collect()
 }
 
 /// A seed for `role` (0: test runs, 1 and 2: reference halves) and `index` (the repeat), mixed
@@ -546,20 +643,39 @@ pub fn run(
             derive_seed(settings.seed, 2, 0),
             "reference",
         )?;
-        let (ref_rel_mse, reference) =
-            half_reference_rel_mse(&a.image, &b.image).map_err(|source| BenchError::Compare {
+        let compare_error = |what: &str| {
+            let what = what.to_string();
+            move |source| BenchError::Compare {
                 lights,
-                what: "reference halves".into(),
+                what,
                 source,
-            })?;
+            }
+        };
+        let mask = surface_mask(
+            &world,
+            &camera,
+            settings.width,
+            settings.height,
+            SURFACE_MASK_RAYS_PER_SIDE,
+        );
+        let (ref_rel_mse, reference) = half_reference_rel_mse(&a.image, &b.image, None)
+            .map_err(compare_error("reference halves"))?;
+        let (ref_rel_mse_surfaces, _) = half_reference_rel_mse(&a.image, &b.image, Some(&mask))
+            .map_err(compare_error("reference halves"))?;
         let reference_info = ReferenceInfo {
             spp: settings.reference_spp,
             seconds: a.stats.seconds + b.stats.seconds,
             rel_mse: ref_rel_mse,
+            rel_mse_surfaces: ref_rel_mse_surfaces,
+            surface_fraction: mask.iter().filter(|&&m| m).count() as f64 / mask.len().max(1) as f64,
         };
         log(&format!(
-            "{lights} lights: reference {} spp in {:.1} s, own relMSE {:.3e}",
-            reference_info.spp, reference_info.seconds, reference_info.rel_mse
+            "{lights} lights: reference {} spp in {:.1} s, own relMSE {:.3e} (surfaces {:.3e}, {:.0}% of the pixels)",
+            reference_info.spp,
+            reference_info.seconds,
+            reference_info.rel_mse,
+            reference_info.rel_mse_surfaces,
+            100.0 * reference_info.surface_fraction
         ));
         // 2. Equal-time renders.
         let mut methods = Vec::with_capacity(Method::ALL.len());
@@ -572,21 +688,19 @@ pub fn run(
                     derive_seed(settings.seed, 0, u64::from(repeat)),
                     method.name(),
                 )?;
-                let rel_mse = film::rel_mse(&out.image, &reference).map_err(|source| {
-                    BenchError::Compare {
-                        lights,
-                        what: method.name().into(),
-                        source,
-                    }
-                })?;
+                let rel_mse =
+                    film::rel_mse(&out.image, &reference).map_err(compare_error(method.name()))?;
+                let rel_mse_surfaces = rel_mse_masked(&out.image, &reference, &mask)
+                    .map_err(compare_error(method.name()))?;
                 let run = Run {
                     rel_mse,
+                    rel_mse_surfaces,
                     iterations: out.stats.iterations,
                     seconds: out.stats.seconds,
                     restir_di: out.restir_di,
                 };
                 log(&format!(
-                    "{lights} lights: {method} (repeat {}): relMSE {rel_mse:.3e}, {} iterations, {:.1} ms/iteration",
+                    "{lights} lights: {method} (repeat {}): relMSE {rel_mse:.3e} (surfaces {rel_mse_surfaces:.3e}), {} iterations, {:.1} ms/iteration",
                     repeat + 1,
                     run.iterations,
                     1e3 * run.seconds_per_iteration()
@@ -632,25 +746,26 @@ fn format_ratio(r: Option<f64>) -> String {
 }
 
 impl BenchReport {
-    /// The main table, Markdown: one row per (light count, method) with the measured relMSE,
-    /// the relMSE less the reference's own, iterations, time per iteration and the ratio to the
-    /// power-selection path tracer.
+    /// The main table, Markdown: one row per (light count, method) with the measured relMSE over
+    /// the surface pixels and over every pixel, each with its ratio to the power-selection path
+    /// tracer's (both relMSEs less the reference's own), iterations and time per iteration.
     pub fn table(&self) -> String {
         let mut t = String::new();
-        t.push_str("| lights | method | relMSE | relMSE − ref | iterations | ms/iteration | vs path, power |\n");
-        t.push_str("|---:|:---|---:|---:|---:|---:|---:|\n");
+        t.push_str("| lights | method | relMSE surfaces | vs path, power | relMSE all | vs path, power | iterations | ms/iteration |\n");
+        t.push_str("|---:|:---|---:|---:|---:|---:|---:|---:|\n");
         for lc in &self.results {
             for m in &lc.methods {
                 let _ = writeln!(
                     t,
-                    "| {} | {} | {:.4e} | {:.4e} | {} | {:.1} | {} |",
+                    "| {} | {} | {:.4e} | {} | {:.4e} | {} | {} | {:.1} |",
                     group_thousands(lc.lights),
                     m.method,
+                    m.rel_mse_surfaces(),
+                    format_ratio(lc.ratio_to_path_power(m.method, true)),
                     m.rel_mse(),
-                    lc.corrected_rel_mse(m.method).unwrap_or(f64::NAN),
+                    format_ratio(lc.ratio_to_path_power(m.method, false)),
                     format_number(m.iterations()),
                     1e3 * m.seconds_per_iteration(),
-                    format_ratio(lc.ratio_to_path_power(m.method)),
                 );
             }
         }
@@ -661,30 +776,38 @@ impl BenchReport {
     /// power path tracer's measured relMSE.
     pub fn reference_table(&self) -> String {
         let mut t = String::new();
-        t.push_str("| lights | reference spp | seconds | own relMSE | share of path-power relMSE | share of best ReSTIR relMSE |\n");
-        t.push_str("|---:|---:|---:|---:|---:|---:|\n");
+        t.push_str("| lights | reference spp | seconds | surface pixels | own relMSE surfaces | share of path-power | share of best unbiased ReSTIR | own relMSE all | share of path-power |\n");
+        t.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
         for lc in &self.results {
-            let share = |m: Option<f64>| match m {
-                Some(m) if m > 0.0 => format!("{:.1}%", 100.0 * lc.reference.rel_mse / m),
+            let share = |own: f64, m: Option<f64>| match m {
+                Some(m) if m > 0.0 => format!("{:.1}%", 100.0 * own / m),
                 _ => "n/a".to_string(),
             };
+            let power = lc.method(Method::PathPower);
             let best_restir = lc
                 .methods
                 .iter()
                 .filter(|m| m.method.is_restir() && m.method != Method::RestirNone)
-                .map(MethodResult::rel_mse)
+                .map(MethodResult::rel_mse_surfaces)
                 .fold(None, |acc: Option<f64>, e| {
                     Some(acc.map_or(e, |a| a.min(e)))
                 });
+            let r = &lc.reference;
             let _ = writeln!(
                 t,
-                "| {} | {} | {:.1} | {:.3e} | {} | {} |",
+                "| {} | {} | {:.1} | {:.1}% | {:.3e} | {} | {} | {:.3e} | {} |",
                 group_thousands(lc.lights),
-                lc.reference.spp,
-                lc.reference.seconds,
-                lc.reference.rel_mse,
-                share(lc.method(Method::PathPower).map(MethodResult::rel_mse)),
-                share(best_restir),
+                r.spp,
+                r.seconds,
+                100.0 * r.surface_fraction,
+                r.rel_mse_surfaces,
+                share(
+                    r.rel_mse_surfaces,
+                    power.map(MethodResult::rel_mse_surfaces)
+                ),
+                share(r.rel_mse_surfaces, best_restir),
+                r.rel_mse,
+                share(r.rel_mse, power.map(MethodResult::rel_mse)),
             );
         }
         t
@@ -795,9 +918,12 @@ impl BenchReport {
         let _ = writeln!(out, "- Total time: {:.0} s\n", self.seconds);
         out.push_str("## Equal-time error\n\n");
         out.push_str(
-            "relMSE = mean of (t − r)² / (r² + 0.01) over pixels and RGB against the reference; \
-             \"relMSE − ref\" subtracts the reference's own relMSE (below); the ratio is of the \
-             latter to the power-selection path tracer's (below 1 is better). \
+            "relMSE = mean of (t − r)² / (r² + 0.01) over pixels and RGB against the reference. \
+             \"surfaces\" counts only the pixels where none of 8×8 stratified primary rays sees \
+             an emitter (camera-visible emitters are antialiasing noise, the same per iteration \
+             for every method); \"all\" counts every pixel. The ratios are of the relMSE less \
+             the reference's own (below) to the power-selection path tracer's, same pixels \
+             (below 1 is better). \
              All path tracers use `max_depth = 1`; RIS is ReSTIR DI with temporal, spatial and \
              visibility reuse off (32 light candidates); the ReSTIR rows use the default \
              settings (32 candidates, visibility reuse, temporal reuse with M cap 20, one spatial \
@@ -894,14 +1020,28 @@ mod tests {
         let d = 0.1f32;
         let a = Image::from_rgb(2, 1, &[[1.0 + d; 3]; 2]).expect("image");
         let b = Image::from_rgb(2, 1, &[[1.0 - d; 3]; 2]).expect("image");
-        let (e, r) = half_reference_rel_mse(&a, &b).expect("estimate");
+        let (e, r) = half_reference_rel_mse(&a, &b, None).expect("estimate");
         let expected = f64::from(d) * f64::from(d) / (1.0 + REL_MSE_EPSILON);
         assert!((e - expected).abs() < 1e-6, "expected {expected}, got {e}");
         assert_eq!(r.rgb().expect("rgb"), vec![[1.0f32; 3]; 2]);
-        let (zero, _) = half_reference_rel_mse(&a, &a).expect("estimate");
+        let (zero, _) = half_reference_rel_mse(&a, &a, None).expect("estimate");
         assert_eq!(zero, 0.0);
         let small = Image::from_rgb(1, 1, &[[1.0; 3]]).expect("image");
-        assert!(half_reference_rel_mse(&a, &small).is_err());
+        assert!(half_reference_rel_mse(&a, &small, None).is_err());
+        // A mask keeps the pixels it selects only.
+        let c = Image::from_rgb(2, 1, &[[1.0 + d; 3], [1.0 - d; 3]]).expect("image");
+        let (masked, _) = half_reference_rel_mse(&a, &c, Some(&[false, true])).expect("estimate");
+        assert!(
+            (masked - expected).abs() < 1e-6,
+            "expected {expected}, got {masked}"
+        );
+        let full = film::rel_mse(&b, &a).expect("rel_mse");
+        let kept = rel_mse_masked(&b, &a, &[true, false]).expect("rel_mse");
+        assert!((kept - full).abs() < 1e-12, "expected {full}, got {kept}");
+        assert_eq!(
+            rel_mse_masked(&b, &c, &[false, true]).expect("rel_mse"),
+            0.0
+        );
     }
 
     #[test]
@@ -926,7 +1066,7 @@ mod tests {
             .collect();
         let ia = Image::from_rgb(n as u32, 1, &a).expect("image");
         let ib = Image::from_rgb(n as u32, 1, &b).expect("image");
-        let (estimate, reference) = half_reference_rel_mse(&ia, &ib).expect("estimate");
+        let (estimate, reference) = half_reference_rel_mse(&ia, &ib, None).expect("estimate");
         let t = Image::from_rgb(n as u32, 1, &vec![[truth as f32; 3]; n]).expect("image");
         let actual = film::rel_mse(&reference, &t).expect("rel_mse");
         assert!(
@@ -938,6 +1078,7 @@ mod tests {
     fn fake_report() -> BenchReport {
         let run = |rel_mse, iterations| Run {
             rel_mse,
+            rel_mse_surfaces: 0.5 * rel_mse,
             iterations,
             seconds: 1.0,
             restir_di: None,
@@ -950,6 +1091,8 @@ mod tests {
                     spp: 64,
                     seconds: 2.0,
                     rel_mse: 0.001,
+                    rel_mse_surfaces: 0.0005,
+                    surface_fraction: 0.5,
                 },
                 methods: Method::ALL
                     .into_iter()
@@ -992,14 +1135,19 @@ mod tests {
             .iter()
             .find(|l| l.starts_with("| 1,000 | RIS (no reuse) |"))
             .expect("RIS row at 1,000 lights");
-        assert!(ris.contains("| 3.4333e-2 |"), "row: {ris}");
-        assert!(ris.contains("| 3.3333e-2 |"), "row: {ris}");
-        assert!(ris.contains("| 20 | 50.0 | 0.667x |"), "row: {ris}");
+        // Surfaces: halved relMSEs and reference, the same ratio.
+        assert_eq!(
+            *ris,
+            "| 1,000 | RIS (no reuse) | 1.7167e-2 | 0.667x | 3.4333e-2 | 0.667x | 20 | 50.0 |",
+        );
         let power = lines
             .iter()
             .find(|l| l.starts_with("| 1,000,000 | path, power |"))
             .expect("power row at 1M lights");
-        assert!(power.ends_with("| 1.000x |"), "row: {power}");
+        assert!(
+            power.contains("| 1.000x | 5.1000e-2 | 1.000x |"),
+            "row: {power}"
+        );
         let md = report.to_markdown();
         for needle in [
             "Test CPU, 2 logical cores",
@@ -1064,6 +1212,11 @@ mod tests {
         assert_eq!(lines, 1 + Method::ALL.len());
         let lc = &report.results[0];
         assert!(lc.reference.rel_mse.is_finite() && lc.reference.rel_mse > 0.0);
+        assert!(
+            lc.reference.surface_fraction > 0.0 && lc.reference.surface_fraction < 1.0,
+            "expected some but not all pixels to be surface pixels, got {}",
+            lc.reference.surface_fraction
+        );
         for m in &lc.methods {
             assert!(
                 m.rel_mse().is_finite() && m.rel_mse() > 0.0,
