@@ -3,12 +3,15 @@
 //! Unbiasedness is tested on the mean radiance (luminance) over the frame and its four
 //! quadrants, excluding pixels that see an emitter directly (identical in both and much
 //! brighter, they would dilute a bias in the reflected light). Variances come from independent
-//! runs (different seeds), never from the correlated iterations of one run. Each comparison is a
-//! two-sided z-test at |z| < 4.5 (α ≈ 7e-6 under a normal, ≈ 4e-4 under Student's t with 15
-//! dof for the estimated variance), and every configuration checks that its standard error is
-//! below 1.5% of the mean. At this budget (16 runs × 8 iterations at 24 × 24, to keep the suite
-//! fast) the glossy and punctual scenes resolve about 0.2–0.3% (a 1% bias is caught) and the
-//! Cornell box about 1.2% (a bias of about 5%, like a 5% error in the MIS weights, is caught).
+//! runs (different seeds), never from the correlated iterations of one run: spatial reuse over a
+//! 30-pixel radius and temporal reuse correlate every pixel of one run, so many short runs on a
+//! small image (RUNS × ITERATIONS at SIZE²) are far more precise per unit of work than a few
+//! long ones. Each comparison is a two-sided z-test at |z| < 3.9 (α ≈ 1e-4 per region under a
+//! normal, 5e-4 for the five regions of a configuration), and every unbiased configuration must
+//! reach a relative standard error below 0.22% on the frame, so that a 1% bias is at least
+//! 4.5 σ away and is caught (with probability ≈ 0.7 at the worst allowed noise, ≈ 1 at the
+//! measured ≈ 0.17–0.2%). `wrong_mis_weights_are_caught` shows it: MIS weights summing to 0.98
+//! (a ≈ 1% bias in the image) fail the test.
 
 use glam::Vec3;
 
@@ -20,10 +23,17 @@ use crate::integrators::PathSettings;
 use crate::lights::luminance;
 use crate::scene::{generate, Scene};
 
-const SIZE: u32 = 24;
-const Z_LIMIT: f64 = 4.5;
-const MAX_REL_SE: f64 = 0.015;
-const RUNS: u64 = 16;
+const SIZE: u32 = 16;
+const Z_LIMIT: f64 = 3.9;
+const MAX_REL_SE: f64 = 0.0022;
+/// Independent ReSTIR runs per configuration.
+const RUNS: u64 = 128;
+/// Iterations of each ReSTIR run (enough for temporal reuse to carry history).
+const ITERATIONS: u32 = 4;
+/// Independent path-tracer runs of the reference.
+const REF_RUNS: u64 = 16;
+/// Samples per pixel of each reference run.
+const REF_SPP: u32 = 1024;
 
 fn settings_for(
     scene: &Scene,
@@ -124,7 +134,7 @@ fn reference(scene: Scene, spp: u32) -> Reference {
         max_depth: 1,
         ..PathSettings::default()
     });
-    let runs: Vec<Vec<f64>> = (0..RUNS)
+    let runs: Vec<Vec<f64>> = (0..REF_RUNS)
         .map(|seed| {
             let s = settings_for(&scene, pt.clone(), spp, 1000 + seed);
             lum(&render(&world, &s, &mut |_| true).expect("render").image)
@@ -152,6 +162,7 @@ fn compare(
     fault: MisFault,
 ) -> (f64, f64, Vec<String>) {
     let runs: Vec<Vec<f64>> = (0..RUNS)
+        .into_par_iter()
         .map(|seed| {
             let s = settings_for(
                 &r.scene_for_camera,
@@ -178,8 +189,10 @@ fn compare(
                  (relative standard error {:.3}%)",
                 100.0 * se_total / m_ref
             );
+            // The precision that makes a 1% bias visible is required of the unbiased modes.
+            let checked = rs.bias_correction != BiasCorrection::None;
             assert!(
-                se_total < MAX_REL_SE * m_ref,
+                !checked || se_total < MAX_REL_SE * m_ref,
                 "the comparison is too noisy: relative standard error {:.3}%, expected below {}%",
                 100.0 * se_total / m_ref,
                 100.0 * MAX_REL_SE
@@ -214,10 +227,10 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings)> {
 }
 
 fn check_scene(name: &str, scene: Scene) {
-    let r = reference(scene, 256);
+    let r = reference(scene, REF_SPP);
     let mut failures = Vec::new();
     for (label, rs) in unbiased_configs() {
-        let (worst, rel, f) = compare(&r, &rs, 8, MisFault::None);
+        let (worst, rel, f) = compare(&r, &rs, ITERATIONS, MisFault::None);
         println!(
             "{name} / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
             100.0 * rel
@@ -228,7 +241,7 @@ fn check_scene(name: &str, scene: Scene) {
         bias_correction: BiasCorrection::None,
         ..RestirDiSettings::default()
     };
-    let (worst, rel, _) = compare(&r, &none, 8, MisFault::None);
+    let (worst, rel, _) = compare(&r, &none, ITERATIONS, MisFault::None);
     println!(
         "{name} / none (1/M, biased): relative error {:+.3}%, worst |z| {worst:.2}",
         100.0 * rel
@@ -257,18 +270,19 @@ fn converges_to_the_path_tracer_with_punctual_lights() {
 
 #[test]
 fn wrong_mis_weights_are_caught() {
-    let r = reference(generate::cornell_box(), 256);
+    let r = reference(generate::cornell_box(), REF_SPP);
     for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
         let rs = RestirDiSettings {
             bias_correction: mode,
             ..RestirDiSettings::default()
         };
-        // Neighbour weights 5% too small: the weights no longer sum to one.
-        let (worst, rel, failures) = compare(&r, &rs, 8, MisFault::ScaleNeighbours(0.95));
-        println!("{mode} with neighbour MIS weights × 0.95: relative error {:+.3}%, worst |z| {worst:.2}", 100.0 * rel);
+        // Neighbour weights 2% too small: the weights no longer sum to one (a bias of about 1%
+        // after the temporal chain of ITERATIONS iterations).
+        let (worst, rel, failures) = compare(&r, &rs, ITERATIONS, MisFault::ScaleNeighbours(0.98));
+        println!("{mode} with neighbour MIS weights × 0.98: relative error {:+.3}%, worst |z| {worst:.2}", 100.0 * rel);
         assert!(
             !failures.is_empty(),
-            "{mode}: MIS weights that sum to 0.95 were not caught (worst |z| = {worst:.2}, \
+            "{mode}: MIS weights that sum to 0.98 were not caught (worst |z| = {worst:.2}, \
              expected ≥ {Z_LIMIT})"
         );
     }
@@ -324,7 +338,7 @@ fn bias_correction_names_parse() {
 #[test]
 fn visibility_cache_bias_is_measured() {
     // The cache reuses shadow rays across the sub-pixel jitter: measure (and bound) its bias.
-    let r = reference(generate::cornell_box(), 256);
+    let r = reference(generate::cornell_box(), REF_SPP);
     // Without visibility reuse the shading rays test reused samples, which the cache can serve
     // (with it, the fresh initial samples rarely repeat and shading needs no ray).
     let rs = RestirDiSettings {
@@ -332,7 +346,7 @@ fn visibility_cache_bias_is_measured() {
         visibility_reuse: false,
         ..RestirDiSettings::default()
     };
-    let (worst, rel, _) = compare(&r, &rs, 8, MisFault::None);
+    let (worst, rel, _) = compare(&r, &rs, ITERATIONS, MisFault::None);
     println!(
         "visibility cache: relative error {:+.3}%, worst |z| {worst:.2}",
         100.0 * rel
