@@ -116,7 +116,9 @@ struct RenderArgs {
     /// Camera by name or index (default: the scene's first camera, or a framing camera).
     #[arg(long)]
     camera: Option<String>,
-    /// AOV layers to add to the EXR: a comma list of albedo, normal, depth.
+    /// AOV layers to add to the EXR: a comma list of albedo, normal, depth, and for
+    /// --integrator restir-di the final reservoir's m (confidence), w (contribution weight) and
+    /// light (selected light id of the last iteration, -1 for none).
     #[arg(long)]
     aov: Option<AovSet>,
     /// Also write a tonemapped sRGB PNG preview next to the EXR.
@@ -307,6 +309,10 @@ fn render(args: RenderArgs) -> Result<()> {
                 args.visibility_cache.is_some(),
             ];
             if restir_flags.into_iter().any(|f| f) {
+            }
+            let reservoir_aovs = args.aov.unwrap_or_default().needing_reservoirs();
+            if !reservoir_aovs.is_empty() {
+                bail!("the AOVs {reservoir_aovs} need --integrator restir-di (the path tracer has no reservoirs)");
                 bail!("ReSTIR options need --integrator restir-di");
             }
             let d = PathSettings::default();

@@ -107,6 +107,28 @@ struct DepthSum {
     hits: u32,
 }
 
+/// What a ReSTIR integrator reports about the final reservoir a sample was shaded with (the
+/// [`Aov::RestirM`], [`Aov::RestirW`] and [`Aov::RestirLight`] layers).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ReservoirAov {
+    /// Confidence M.
+    m: f32,
+    /// Unbiased contribution weight W.
+    w: f32,
+    /// The selected light, if any.
+    light: Option<u32>,
+}
+
+impl ReservoirAov {
+    fn is_finite_for(&self, aovs: AovSet) -> bool {
+        (!aovs.contains(Aov::RestirM) || self.m.is_finite())
+            && (!aovs.contains(Aov::RestirW) || self.w.is_finite())
+    }
+}
+
+/// The light-id value of a pixel whose last reservoir had no light (and of a fresh pixel).
+const NO_LIGHT_ID: f32 = -1.0;
+
 /// Owned accumulators for a rectangle of pixels. AOV buffers not recorded are empty.
 #[derive(Clone, Debug, PartialEq)]
 struct Buffers {
@@ -115,6 +137,9 @@ struct Buffers {
     albedo: Vec<[f64; 3]>,
     normal: Vec<[f64; 3]>,
     depth: Vec<DepthSum>,
+    restir_m: Vec<f64>,
+    restir_w: Vec<f64>,
+    restir_light: Vec<f32>,
 }
 
 impl Buffers {
@@ -126,6 +151,9 @@ impl Buffers {
             albedo: vec![[0.0; 3]; len(Aov::Albedo)],
             normal: vec![[0.0; 3]; len(Aov::Normal)],
             depth: vec![DepthSum::default(); len(Aov::Depth)],
+            restir_m: vec![0.0; len(Aov::RestirM)],
+            restir_w: vec![0.0; len(Aov::RestirW)],
+            restir_light: vec![NO_LIGHT_ID; len(Aov::RestirLight)],
         }
     }
 
@@ -136,6 +164,9 @@ impl Buffers {
             albedo: &mut self.albedo,
             normal: &mut self.normal,
             depth: &mut self.depth,
+            restir_m: &mut self.restir_m,
+            restir_w: &mut self.restir_w,
+            restir_light: &mut self.restir_light,
         }
     }
 }
@@ -148,6 +179,9 @@ struct PixelsMut<'a> {
     albedo: &'a mut [[f64; 3]],
     normal: &'a mut [[f64; 3]],
     depth: &'a mut [DepthSum],
+    restir_m: &'a mut [f64],
+    restir_w: &'a mut [f64],
+    restir_light: &'a mut [f32],
 }
 
 fn add3(sum: &mut [f64; 3], v: Vec3) {
@@ -157,13 +191,17 @@ fn add3(sum: &mut [f64; 3], v: Vec3) {
 }
 
 impl PixelsMut<'_> {
-    /// Adds `sample` to pixel `i` of the run; `false` if it was rejected (and counted).
-    fn add(&mut self, i: usize, sample: &FilmSample) -> bool {
+    /// Adds `sample` (and, from a ReSTIR integrator, its reservoir's values) to pixel `i` of
+    /// the run; `false` if it was rejected (and counted). Without `reservoir` the ReSTIR layers
+    /// are left unchanged.
+    fn add(&mut self, i: usize, sample: &FilmSample, reservoir: Option<&ReservoirAov>) -> bool {
         let Some(pixel) = self.pixels.get_mut(i) else {
             debug_assert!(false, "pixel {i} outside a run of {}", self.pixels.len());
             return false;
         };
-        if !sample.is_finite_for(self.aovs) {
+        if !sample.is_finite_for(self.aovs)
+            || !reservoir.map_or(true, |r| r.is_finite_for(self.aovs))
+        {
             pixel.rejected = pixel.rejected.saturating_add(1);
             return false;
         }
@@ -178,6 +216,17 @@ impl PixelsMut<'_> {
         if let (Some(depth), Some(d)) = (self.depth.get_mut(i), sample.depth) {
             depth.sum += f64::from(d);
             depth.hits = depth.hits.saturating_add(1);
+        }
+        if let Some(r) = reservoir {
+            if let Some(m) = self.restir_m.get_mut(i) {
+                *m += f64::from(r.m);
+            }
+            if let Some(w) = self.restir_w.get_mut(i) {
+                *w += f64::from(r.w);
+            }
+            if let Some(light) = self.restir_light.get_mut(i) {
+                *light = r.light.map_or(NO_LIGHT_ID, |l| l as f32);
+            }
         }
         true
     }
@@ -243,7 +292,34 @@ impl Film {
             return false;
         }
         let i = y as usize * self.width as usize + x as usize;
-        self.buffers.view().add(i, sample)
+        self.buffers.view().add(i, sample, None)
+    }
+
+    /// As [`add_sample`](Self::add_sample), from an integrator with reservoirs: also records
+    /// the final reservoir's confidence `m`, contribution weight `w` and selected light (the
+    /// ReSTIR AOVs, when the film records them; see [`Aov::RestirM`]). A non-finite `m` or `w`
+    /// in a recorded layer rejects the whole sample.
+    pub fn add_reservoir_sample(
+        &mut self,
+        x: u32,
+        y: u32,
+        sample: &FilmSample,
+        m: f32,
+        w: f32,
+        light: Option<u32>,
+    ) -> bool {
+        if x >= self.width || y >= self.height {
+            debug_assert!(
+                false,
+                "pixel ({x}, {y}) outside a {}x{} film",
+                self.width, self.height
+            );
+            return false;
+        }
+        let i = y as usize * self.width as usize + x as usize;
+        self.buffers
+            .view()
+            .add(i, sample, Some(&ReservoirAov { m, w, light }))
     }
 
     /// The film's rows as independent mutable views, for `rows_mut().for_each(|row| ...)` on
@@ -257,27 +333,44 @@ impl Film {
             albedo,
             normal,
             depth,
+            restir_m,
+            restir_w,
+            restir_light,
             ..
         } = &mut self.buffers;
         let albedo_rows = row_chunks(albedo, width, height);
         let normal_rows = row_chunks(normal, width, height);
         let depth_rows = row_chunks(depth, width, height);
+        let m_rows = row_chunks(restir_m, width, height);
+        let w_rows = row_chunks(restir_w, width, height);
+        let light_rows = row_chunks(restir_light, width, height);
         pixels
             .par_chunks_mut(width)
             .zip(albedo_rows)
             .zip(normal_rows)
             .zip(depth_rows)
+            .zip(m_rows)
+            .zip(w_rows)
+            .zip(light_rows)
             .enumerate()
-            .map(move |(y, (((pixels, albedo), normal), depth))| FilmRow {
-                y: y as u32,
-                view: PixelsMut {
-                    aovs,
-                    pixels,
-                    albedo,
-                    normal,
-                    depth,
+            .map(
+                move |(
+                    y,
+                    ((((((pixels, albedo), normal), depth), restir_m), restir_w), restir_light),
+                )| FilmRow {
+                    y: y as u32,
+                    view: PixelsMut {
+                        aovs,
+                        pixels,
+                        albedo,
+                        normal,
+                        depth,
+                        restir_m,
+                        restir_w,
+                        restir_light,
+                    },
                 },
-            })
+            )
     }
 
     /// An empty tile covering the rectangle at (`x0`, `y0`) of size `width × height`, clipped to
@@ -353,10 +446,43 @@ impl Film {
                 src_range.clone(),
                 merge3,
             );
-            merge_slices(&mut film.depth, range, &src.depth, src_range, |d, s| {
-                d.sum += s.sum;
-                d.hits = d.hits.saturating_add(s.hits);
-            });
+            merge_slices(
+                &mut film.depth,
+                range.clone(),
+                &src.depth,
+                src_range.clone(),
+                |d, s| {
+                    d.sum += s.sum;
+                    d.hits = d.hits.saturating_add(s.hits);
+                },
+            );
+            let add = |d: &mut f64, s: &f64| *d += s;
+            merge_slices(
+                &mut film.restir_m,
+                range.clone(),
+                &src.restir_m,
+                src_range.clone(),
+                add,
+            );
+            merge_slices(
+                &mut film.restir_w,
+                range.clone(),
+                &src.restir_w,
+                src_range.clone(),
+                add,
+            );
+            // The tile's samples come after the film's: its light id wins where it has one.
+            merge_slices(
+                &mut film.restir_light,
+                range,
+                &src.restir_light,
+                src_range,
+                |d, s| {
+                    if *s != NO_LIGHT_ID {
+                        *d = *s;
+                    }
+                },
+            );
         }
     }
 
@@ -381,7 +507,9 @@ impl Film {
     /// The resolved image: per-pixel means of the accepted samples as channels `R`, `G`, `B`
     /// (0 for a pixel without samples), then each recorded AOV's layer-prefixed channels
     /// (see [`Aov::channel_names`]). Depth is averaged over the samples that hit and is `+inf`
-    /// where none did.
+    /// where none did; the ReSTIR M and W layers are means over the accepted samples (0 for
+    /// samples added without reservoir values), the light layer is the id of the last accepted
+    /// reservoir sample, -1 when it had none or there was none.
     pub fn image(&self) -> Image {
         let b = &self.buffers;
         let inv_counts: Vec<f64> = b
@@ -427,6 +555,21 @@ impl Film {
                 })
                 .collect();
             channels.push((Aov::Depth.channel_names()[0], data));
+        }
+        let mut push_means1 = |aov: Aov, sums: &[f64]| {
+            if b.aovs.contains(aov) {
+                let data = sums
+                    .iter()
+                    .zip(&inv_counts)
+                    .map(|(s, &inv)| (s * inv) as f32)
+                    .collect();
+                channels.push((aov.channel_names()[0], data));
+            }
+        };
+        push_means1(Aov::RestirM, &b.restir_m);
+        push_means1(Aov::RestirW, &b.restir_w);
+        if b.aovs.contains(Aov::RestirLight) {
+            channels.push((Aov::RestirLight.channel_names()[0], b.restir_light.clone()));
         }
         let channels = channels
             .into_iter()
@@ -493,7 +636,21 @@ impl FilmRow<'_> {
 
     /// Adds a sample to pixel `x` of this row; as [`Film::add_sample`].
     pub fn add_sample(&mut self, x: u32, sample: &FilmSample) -> bool {
-        self.view.add(x as usize, sample)
+        self.view.add(x as usize, sample, None)
+    }
+
+    /// Adds a sample with its final reservoir's values to pixel `x` of this row; as
+    /// [`Film::add_reservoir_sample`].
+    pub fn add_reservoir_sample(
+        &mut self,
+        x: u32,
+        sample: &FilmSample,
+        m: f32,
+        w: f32,
+        light: Option<u32>,
+    ) -> bool {
+        self.view
+            .add(x as usize, sample, Some(&ReservoirAov { m, w, light }))
     }
 }
 
@@ -542,7 +699,7 @@ impl FilmTile {
             return false;
         }
         let i = (y - self.y0) as usize * self.width as usize + (x - self.x0) as usize;
-        self.buffers.view().add(i, sample)
+        self.buffers.view().add(i, sample, None)
     }
 }
 
@@ -595,6 +752,59 @@ mod tests {
     }
 
     #[test]
+    fn reservoir_layers_average_m_and_w_and_keep_the_last_light() {
+        let aovs = AovSet::RESTIR.with(Aov::Depth);
+        let mut film = Film::new(3, 1, aovs).unwrap();
+        let hit = FilmSample {
+            depth: Some(2.0),
+            ..FilmSample::new(Vec3::ONE)
+        };
+        // Pixel 0: two reservoir samples, the last without a light; pixel 1: a rejected one
+        // (W = NaN) after an accepted one; pixel 2: only a plain sample (a path tracer's).
+        assert!(film.add_reservoir_sample(0, 0, &hit, 32.0, 0.5, Some(7)));
+        assert!(film.add_reservoir_sample(0, 0, &hit, 64.0, 1.5, None));
+        assert!(film.add_reservoir_sample(1, 0, &hit, 10.0, 2.0, Some(3)));
+        assert!(!film.add_reservoir_sample(1, 0, &hit, 10.0, f32::NAN, Some(4)));
+        assert!(film.add_sample(2, 0, &hit));
+        let image = film.image();
+        let channel = |name: &str| image.channel(name).expect(name).data.clone();
+        assert_eq!(channel("restir.M"), [48.0, 10.0, 0.0]);
+        assert_eq!(channel("restir.W"), [1.0, 2.0, 0.0]);
+        assert_eq!(channel("restir.light"), [-1.0, 3.0, -1.0]);
+        assert_eq!(film.rejected_samples(), 1);
+        // Rows and tiles record the same values as the single-threaded path.
+        let mut rows = Film::new(3, 1, aovs).unwrap();
+        rows.rows_mut().for_each(|mut row| {
+            row.add_reservoir_sample(0, &hit, 32.0, 0.5, Some(7));
+            row.add_reservoir_sample(0, &hit, 64.0, 1.5, None);
+            row.add_reservoir_sample(1, &hit, 10.0, 2.0, Some(3));
+            row.add_sample(2, &hit);
+        });
+        // A merged tile without reservoir samples keeps the film's light ids and adds no M.
+        let mut tiled = Film::new(3, 1, aovs).unwrap();
+        tiled.add_reservoir_sample(1, 0, &hit, 10.0, 2.0, Some(9));
+        let mut tile = tiled.tile(0, 0, 3, 1);
+        tile.add_sample(1, 0, &hit);
+        tiled.merge_tile(&tile);
+        assert_eq!(
+            tiled.image().channel("restir.M").unwrap().data,
+            [0.0, 5.0, 0.0]
+        );
+        assert_eq!(
+            rows.image().channel("restir.M").unwrap().data,
+            [48.0, 10.0, 0.0]
+        );
+        assert_eq!(
+            rows.image().channel("restir.light").unwrap().data,
+            [-1.0, 3.0, -1.0]
+        );
+        assert_eq!(
+            tiled.image().channel("restir.light").unwrap().data,
+            [-1.0, 9.0, -1.0]
+        );
+    }
+
+    #[test]
     fn non_finite_samples_are_rejected_and_counted() {
         let mut film = Film::new(2, 1, AovSet::EMPTY.with(Aov::Albedo)).unwrap();
         let good = FilmSample::new(Vec3::splat(2.0));
@@ -637,7 +847,7 @@ mod tests {
 
     #[test]
     fn pixels_are_means_of_their_accepted_samples() {
-        let mut film = Film::new(3, 2, AovSet::ALL).unwrap();
+        let mut film = Film::new(3, 2, AovSet::SURFACE).unwrap();
         let samples = [
             (
                 Vec3::new(1.0, -2.0, 4.0),

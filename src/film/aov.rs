@@ -17,29 +17,59 @@ pub enum Aov {
     /// Camera-ray distance to the first hit (world units), averaged over the samples that hit;
     /// `+inf` for a pixel none of whose samples hit anything.
     Depth,
+    /// ReSTIR: confidence M (the "c" of GRIS) of the final reservoir a pixel was shaded with,
+    /// averaged over the pixel's samples; 0 where the camera ray escaped. Integrators without
+    /// reservoirs cannot record it.
+    RestirM,
+    /// ReSTIR: unbiased contribution weight W of the final reservoir, averaged over the
+    /// pixel's samples; 0 without a sample (or for an occluded or discarded one).
+    RestirW,
+    /// ReSTIR: index (in the light set) of the light the final reservoir of the *last*
+    /// iteration selected, or -1 when it had none (averaging ids would be meaningless). Stored
+    /// as `f32`, exact for indices below 2²⁴.
+    RestirLight,
 }
 
 impl Aov {
     /// Every AOV, in the canonical order.
-    pub const ALL: [Aov; 3] = [Aov::Albedo, Aov::Normal, Aov::Depth];
+    pub const ALL: [Aov; 6] = [
+        Aov::Albedo,
+        Aov::Normal,
+        Aov::Depth,
+        Aov::RestirM,
+        Aov::RestirW,
+        Aov::RestirLight,
+    ];
 
-    /// The name used on the command line (`albedo`, `normal`, `depth`) and as the EXR layer.
+    /// The name used on the command line (`albedo`, `normal`, `depth`, `m`, `w`, `light`).
     pub fn name(self) -> &'static str {
         match self {
             Aov::Albedo => "albedo",
             Aov::Normal => "normal",
             Aov::Depth => "depth",
+            Aov::RestirM => "m",
+            Aov::RestirW => "w",
+            Aov::RestirLight => "light",
         }
     }
 
     /// The layer-prefixed channel names this AOV produces in an [`Image`](super::Image) and an
-    /// EXR file: `albedo.R/G/B`, `normal.X/Y/Z`, `depth.Z`.
+    /// EXR file: `albedo.R/G/B`, `normal.X/Y/Z`, `depth.Z`, `restir.M`, `restir.W`,
+    /// `restir.light`.
     pub fn channel_names(self) -> &'static [&'static str] {
         match self {
             Aov::Albedo => &["albedo.R", "albedo.G", "albedo.B"],
             Aov::Normal => &["normal.X", "normal.Y", "normal.Z"],
             Aov::Depth => &["depth.Z"],
+            Aov::RestirM => &["restir.M"],
+            Aov::RestirW => &["restir.W"],
+            Aov::RestirLight => &["restir.light"],
         }
+    }
+
+    /// Whether only a ReSTIR integrator (one with reservoirs) can record this AOV.
+    pub fn needs_reservoirs(self) -> bool {
+        matches!(self, Aov::RestirM | Aov::RestirW | Aov::RestirLight)
     }
 
     fn bit(self) -> u8 {
@@ -47,6 +77,9 @@ impl Aov {
             Aov::Albedo => 1,
             Aov::Normal => 2,
             Aov::Depth => 4,
+            Aov::RestirM => 8,
+            Aov::RestirW => 16,
+            Aov::RestirLight => 32,
         }
     }
 }
@@ -85,7 +118,11 @@ impl AovSet {
     /// No AOVs: the film records radiance only.
     pub const EMPTY: AovSet = AovSet { bits: 0 };
     /// Every AOV.
-    pub const ALL: AovSet = AovSet { bits: 7 };
+    pub const ALL: AovSet = AovSet { bits: 63 };
+    /// The AOVs every integrator records (albedo, normal, depth).
+    pub const SURFACE: AovSet = AovSet { bits: 7 };
+    /// The ReSTIR reservoir AOVs (M, W, light), which need an integrator with reservoirs.
+    pub const RESTIR: AovSet = AovSet { bits: 56 };
 
     /// Whether `aov` is in the set.
     pub fn contains(self, aov: Aov) -> bool {
@@ -109,7 +146,19 @@ impl AovSet {
         self.bits == 0
     }
 
-    /// The members in canonical order (albedo, normal, depth).
+    /// The AOVs in both sets.
+    pub fn intersection(self, other: AovSet) -> AovSet {
+        AovSet {
+            bits: self.bits & other.bits,
+        }
+    }
+
+    /// The members that need an integrator with reservoirs ([`Aov::needs_reservoirs`]).
+    pub fn needing_reservoirs(self) -> AovSet {
+        self.intersection(AovSet::RESTIR)
+    }
+
+    /// The members in canonical order (albedo, normal, depth, m, w, light).
     pub fn iter(self) -> impl Iterator<Item = Aov> {
         Aov::ALL.into_iter().filter(move |&aov| self.contains(aov))
     }
@@ -152,7 +201,7 @@ mod tests {
     #[test]
     fn parses_comma_lists() {
         let all: AovSet = "albedo,normal,depth".parse().unwrap();
-        assert_eq!(all, AovSet::ALL);
+        assert_eq!(all, AovSet::SURFACE);
         let some: AovSet = " Depth , albedo,depth".parse().unwrap();
         assert!(some.contains(Aov::Albedo) && some.contains(Aov::Depth));
         assert!(!some.contains(Aov::Normal));
@@ -162,6 +211,24 @@ mod tests {
             AovSet::ALL.to_string().parse::<AovSet>().unwrap(),
             AovSet::ALL
         );
+    }
+
+    #[test]
+    fn restir_aovs_parse_and_are_told_apart() {
+        let set: AovSet = "albedo, M,w,light".parse().unwrap();
+        assert_eq!(set.to_string(), "albedo,m,w,light");
+        assert_eq!(set.needing_reservoirs(), AovSet::RESTIR);
+        let surface: AovSet = "albedo,normal,depth".parse().unwrap();
+        assert_eq!(surface, AovSet::SURFACE);
+        assert!(surface.needing_reservoirs().is_empty());
+        let names: Vec<&str> = AovSet::RESTIR
+            .iter()
+            .flat_map(|a| a.channel_names().iter().copied())
+            .collect();
+        assert_eq!(names, ["restir.M", "restir.W", "restir.light"]);
+        assert!(Aov::ALL
+            .iter()
+            .all(|a| a.needs_reservoirs() == AovSet::RESTIR.contains(*a)));
     }
 
     #[test]

@@ -20,7 +20,9 @@ use crate::world::World;
 
 use super::gbuffer::GBufferTexel;
 
-/// A shading point ready for target evaluations.
+/// A shading point ready for target evaluations (built once per pixel and iteration, so that
+/// the material is resolved once and reused by every stage).
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct Domain {
     /// Position of the primary hit.
     pub p: Vec3,

@@ -49,6 +49,7 @@ mod tests;
 use std::fmt;
 use std::str::FromStr;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
 use glam::{UVec2, Vec3};
 use rayon::prelude::*;
@@ -248,8 +249,38 @@ impl PixelReservoir {
     }
 }
 
+/// Accumulated wall-clock seconds of each ReSTIR DI pass since the integrator was created (one
+/// `Instant` pair per pass and iteration, never per pixel).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RestirDiPassSeconds {
+    /// Stage 1: primary rays, G-buffer and the pixels' shading domains (resolved materials).
+    pub gbuffer: f64,
+    /// Stage 2: initial light (and BSDF) candidates.
+    pub initial_candidates: f64,
+    /// Stage 3: visibility reuse (shadow test of each initial sample).
+    pub visibility: f64,
+    /// Stage 4: temporal reuse.
+    pub temporal: f64,
+    /// Stage 5: spatial reuse, all passes.
+    pub spatial: f64,
+    /// Stage 6: shading into the film.
+    pub shading: f64,
+}
+
+impl RestirDiPassSeconds {
+    /// The sum over the passes.
+    pub fn total(&self) -> f64 {
+        self.gbuffer
+            + self.initial_candidates
+            + self.visibility
+            + self.temporal
+            + self.spatial
+            + self.shading
+    }
+}
+
 /// Counters of a ReSTIR DI integrator since it was created.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RestirDiStats {
     /// Primary rays.
     pub primary_rays: u64,
@@ -263,6 +294,8 @@ pub struct RestirDiStats {
     pub shading_rays: u64,
     /// Shadow rays the visibility cache saved.
     pub cache_saved_rays: u64,
+    /// Wall-clock seconds per pass.
+    pub pass_seconds: RestirDiPassSeconds,
 }
 
 #[derive(Default)]
@@ -291,6 +324,7 @@ impl AtomicStats {
             mis_shadow_rays: g(&self.mis_shadow_rays),
             shading_rays: g(&self.shading_rays),
             cache_saved_rays: g(&self.cache_saved_rays),
+            pass_seconds: RestirDiPassSeconds::default(),
         }
     }
 }
@@ -309,12 +343,15 @@ pub struct RestirDi<'w> {
     height: u32,
     gbuffer: Vec<GBufferTexel>,
     prev_gbuffer: Vec<GBufferTexel>,
+    domains: Vec<Option<Domain>>,
+    prev_domains: Vec<Option<Domain>>,
     reservoirs: Vec<PixelReservoir>,
     scratch: Vec<PixelReservoir>,
     prev_reservoirs: Vec<PixelReservoir>,
     cache: Vec<CacheEntry>,
     prev_camera: Option<Camera>,
     stats: AtomicStats,
+    pass_seconds: RestirDiPassSeconds,
     #[cfg(test)]
     fault: mis::MisFault,
 }
@@ -334,12 +371,15 @@ impl<'w> RestirDi<'w> {
             height: 0,
             gbuffer: Vec::new(),
             prev_gbuffer: Vec::new(),
+            domains: Vec::new(),
+            prev_domains: Vec::new(),
             reservoirs: Vec::new(),
             scratch: Vec::new(),
             prev_reservoirs: Vec::new(),
             cache: Vec::new(),
             prev_camera: None,
             stats: AtomicStats::default(),
+            pass_seconds: RestirDiPassSeconds::default(),
             #[cfg(test)]
             fault: mis::MisFault::None,
         }
@@ -350,9 +390,18 @@ impl<'w> RestirDi<'w> {
         &self.settings
     }
 
-    /// Counters since creation.
+    /// Counters since creation, with the time per pass.
     pub fn stats(&self) -> RestirDiStats {
-        self.stats.snapshot()
+        RestirDiStats {
+            pass_seconds: self.pass_seconds,
+            ..self.stats.snapshot()
+        }
+    }
+
+    /// Accumulated wall-clock seconds of each pass since creation (divide by the iterations
+    /// rendered for the time per pass and iteration).
+    pub fn pass_seconds(&self) -> RestirDiPassSeconds {
+        self.pass_seconds
     }
 
     /// The final reservoirs of the last iteration, row-major.
@@ -369,6 +418,8 @@ impl<'w> RestirDi<'w> {
         self.height = height;
         self.gbuffer = vec![GBufferTexel::default(); n];
         self.prev_gbuffer = vec![GBufferTexel::default(); n];
+        self.domains = vec![None; n];
+        self.prev_domains = vec![None; n];
         self.reservoirs = vec![PixelReservoir::default(); n];
         self.scratch = vec![PixelReservoir::default(); n];
         self.prev_reservoirs = vec![PixelReservoir::default(); n];
@@ -376,68 +427,105 @@ impl<'w> RestirDi<'w> {
         self.prev_camera = None;
     }
 
-    /// Stages 2–3: initial candidates and visibility reuse into `self.reservoirs`.
+    /// Stage 1 (second half): the shading domain of every pixel, its material resolved once
+    /// for all later stages.
+    fn build_domains(&mut self) {
+        let world = self.world;
+        self.domains
+            .par_iter_mut()
+            .zip(self.gbuffer.par_iter())
+            .with_min_len(256)
+            .for_each(|(d, texel)| *d = Domain::from_texel(world, texel));
+    }
+
+    /// Stage 2: initial candidates into `self.reservoirs`.
     fn initial_pass(&mut self, seed: u64, iteration: u32) {
         let (world, settings, sampler, stats) =
             (self.world, &self.settings, &*self.sampler, &self.stats);
         let width = self.width as usize;
-        let gbuffer = &self.gbuffer;
-        let policy = self.cache_policy(iteration);
-        let filtered = settings.filtered();
+        let domains = &self.domains;
         self.reservoirs
             .par_chunks_mut(width)
-            .zip(self.cache.par_chunks_mut(width))
             .enumerate()
-            .for_each(|(y, (row, cache_row))| {
-                let (mut bsdf_rays, mut vis) = (0u64, VisibilityCounters::default());
-                for (x, (out, cache)) in row.iter_mut().zip(cache_row.iter_mut()).enumerate() {
+            .for_each(|(y, row)| {
+                let mut bsdf_rays = 0u64;
+                for (x, out) in row.iter_mut().enumerate() {
                     let pixel = y * width + x;
-                    let texel = &gbuffer[pixel];
                     *out = PixelReservoir::default();
-                    let Some(domain) = Domain::from_texel(world, texel) else {
+                    let Some(domain) = &domains[pixel] else {
                         continue;
                     };
                     let mut rng =
                         Rng::for_key(seed, &[pixel as u64, iteration as u64, STAGE_CANDIDATES]);
-                    let (mut r, rays) = candidates::initial_reservoir(
+                    let (r, rays) = candidates::initial_reservoir(
                         world,
                         sampler,
-                        &domain,
+                        domain,
                         settings.candidates,
                         settings.bsdf_candidates,
                         &mut rng,
                     );
                     bsdf_rays += rays;
-                    if filtered {
-                        let contribution = r.sample().and_then(|y| {
-                            (r.reservoir.w > 0.0)
-                                .then(|| domain.contribution(world, &y).map(|c| (y, c)))
-                                .flatten()
-                        });
-                        match contribution {
-                            Some((y, c))
-                                if visibility::visible_at_pixel(
-                                    world,
-                                    &domain,
-                                    texel.depth,
-                                    &y,
-                                    &c,
-                                    cache,
-                                    &policy,
-                                    &mut vis,
-                                ) =>
-                            {
-                                r.visible = true
-                            }
-                            _ => r.reservoir.discard_sample(),
-                        }
-                    }
                     *out = r;
                 }
                 AtomicStats::add(&stats.bsdf_candidate_rays, bsdf_rays);
+            });
+    }
+
+    /// Stage 3: visibility reuse, `W = 0` for an occluded initial sample.
+    fn visibility_pass(&mut self, iteration: u32) {
+        let (world, stats) = (self.world, &self.stats);
+        let width = self.width as usize;
+        let (gbuffer, domains) = (&self.gbuffer, &self.domains);
+        let policy = self.cache_policy(iteration);
+        self.reservoirs
+            .par_chunks_mut(width)
+            .zip(self.cache.par_chunks_mut(width))
+            .enumerate()
+            .for_each(|(y, (row, cache_row))| {
+                let mut vis = VisibilityCounters::default();
+                for (x, (r, cache)) in row.iter_mut().zip(cache_row.iter_mut()).enumerate() {
+                    let pixel = y * width + x;
+                    let Some(domain) = &domains[pixel] else {
+                        continue;
+                    };
+                    let contribution = r.sample().and_then(|y| {
+                        (r.reservoir.w > 0.0)
+                            .then(|| domain.contribution(world, &y).map(|c| (y, c)))
+                            .flatten()
+                    });
+                    match contribution {
+                        Some((y, c))
+                            if visibility::visible_at_pixel(
+                                world,
+                                domain,
+                                gbuffer[pixel].depth,
+                                &y,
+                                &c,
+                                cache,
+                                &policy,
+                                &mut vis,
+                            ) =>
+                        {
+                            r.visible = true
+                        }
+                        _ => r.reservoir.discard_sample(),
+                    }
+                }
                 AtomicStats::add(&stats.visibility_rays, vis.rays);
                 AtomicStats::add(&stats.cache_saved_rays, vis.saved);
             });
+    }
+
+    /// Adds the time since `start` to one pass's seconds; returns the new start.
+    fn lap(
+        &mut self,
+        start: Instant,
+        pass: impl FnOnce(&mut RestirDiPassSeconds) -> &mut f64,
+    ) -> Instant {
+        let now = Instant::now();
+        *pass(&mut self.pass_seconds) += (now - start).as_secs_f64();
+        now
     }
 
     fn cache_policy(&self, iteration: u32) -> CachePolicy {
@@ -458,6 +546,7 @@ impl<'w> RestirDi<'w> {
         let (w, h) = (self.width, self.height);
         let width = w as usize;
         let (gbuffer, prev_gbuffer) = (&self.gbuffer, &self.prev_gbuffer);
+        let (domains, prev_domains) = (&self.domains, &self.prev_domains);
         let (current, prev) = (&self.reservoirs, &self.prev_reservoirs);
         let prev_origin = prev_camera.world_from_camera.transform_point3(Vec3::ZERO);
         #[cfg(test)]
@@ -472,7 +561,7 @@ impl<'w> RestirDi<'w> {
                     let texel = &gbuffer[pixel];
                     let canonical = &current[pixel];
                     *out = *canonical;
-                    let Some(domain) = Domain::from_texel(world, texel) else {
+                    let Some(domain) = &domains[pixel] else {
                         continue;
                     };
                     let Some(pp) = temporal::reproject(
@@ -498,7 +587,7 @@ impl<'w> RestirDi<'w> {
                     ) {
                         continue;
                     }
-                    let Some(prev_domain) = Domain::from_texel(world, prev_texel) else {
+                    let Some(prev_domain) = &prev_domains[prev_index] else {
                         continue;
                     };
                     let prev_r = &prev[prev_index];
@@ -506,12 +595,12 @@ impl<'w> RestirDi<'w> {
                     let inputs = [
                         ReuseInput {
                             reservoir: canonical,
-                            domain: &domain,
+                            domain,
                             confidence: c_c,
                         },
                         ReuseInput {
                             reservoir: prev_r,
-                            domain: &prev_domain,
+                            domain: prev_domain,
                             confidence: prev_r.reservoir.m.min(settings.m_cap * c_c),
                         },
                     ];
@@ -539,7 +628,7 @@ impl<'w> RestirDi<'w> {
         let (world, settings, stats) = (self.world, &self.settings, &self.stats);
         let (w, h) = (self.width, self.height);
         let width = w as usize;
-        let gbuffer = &self.gbuffer;
+        let (gbuffer, domains) = (&self.gbuffer, &self.domains);
         let input = &self.reservoirs;
         #[cfg(test)]
         let fault = self.fault;
@@ -550,10 +639,9 @@ impl<'w> RestirDi<'w> {
                 let mut mis_rays = 0u64;
                 for (x, out) in row.iter_mut().enumerate() {
                     let pixel = y * width + x;
-                    let texel = &gbuffer[pixel];
                     let canonical = &input[pixel];
                     *out = *canonical;
-                    let Some(domain) = Domain::from_texel(world, texel) else {
+                    let Some(domain) = &domains[pixel] else {
                         continue;
                     };
                     let mut rng = Rng::for_key(
@@ -575,20 +663,15 @@ impl<'w> RestirDi<'w> {
                     if count == 0 {
                         continue;
                     }
-                    let mut domains: [Option<Domain>; MAX_SPATIAL_SAMPLES as usize] =
-                        [const { None }; MAX_SPATIAL_SAMPLES as usize];
-                    for (d, &index) in domains.iter_mut().zip(&chosen[..count]) {
-                        *d = Domain::from_texel(world, &gbuffer[index as usize]);
-                    }
                     let first = ReuseInput {
                         reservoir: canonical,
-                        domain: &domain,
+                        domain,
                         confidence: canonical.reservoir.m,
                     };
                     let mut inputs = [first; mis::MAX_INPUTS];
                     let mut n = 1;
-                    for (d, &index) in domains.iter().zip(&chosen[..count]) {
-                        if let Some(d) = d {
+                    for &index in &chosen[..count] {
+                        if let Some(d) = &domains[index as usize] {
                             let r = &input[index as usize];
                             inputs[n] = ReuseInput {
                                 reservoir: r,
@@ -619,7 +702,7 @@ impl<'w> RestirDi<'w> {
     fn shade_pass(&mut self, iteration: u32, film: &mut Film) {
         let (world, stats) = (self.world, &self.stats);
         let width = self.width as usize;
-        let (gbuffer, reservoirs) = (&self.gbuffer, &self.reservoirs);
+        let (gbuffer, domains, reservoirs) = (&self.gbuffer, &self.domains, &self.reservoirs);
         let policy = self.cache_policy(iteration);
         film.rows_mut()
             .zip(self.cache.par_chunks_mut(width))
@@ -629,12 +712,12 @@ impl<'w> RestirDi<'w> {
                 for (x, cache) in cache_row.iter_mut().enumerate() {
                     let pixel = y * width + x;
                     let texel = &gbuffer[pixel];
-                    let domain = Domain::from_texel(world, texel);
+                    let r = &reservoirs[pixel];
                     let radiance = shade::shade(
                         world,
                         texel,
-                        domain.as_ref(),
-                        &reservoirs[pixel],
+                        domains[pixel].as_ref(),
+                        r,
                         cache,
                         &policy,
                         &mut vis,
@@ -645,7 +728,19 @@ impl<'w> RestirDi<'w> {
                         normal: texel.normal,
                         depth: texel.hit.then_some(texel.depth),
                     };
-                    row.add_sample(x as u32, &sample);
+                    // The ReSTIR AOVs: the final reservoir, its light only when it is usable.
+                    let light = r
+                        .reservoir
+                        .y
+                        .filter(|_| r.reservoir.w > 0.0)
+                        .map(|y| y.light);
+                    row.add_reservoir_sample(
+                        x as u32,
+                        &sample,
+                        r.reservoir.m,
+                        r.reservoir.w,
+                        light,
+                    );
                 }
                 AtomicStats::add(&stats.shading_rays, vis.rays);
                 AtomicStats::add(&stats.cache_saved_rays, vis.saved);
@@ -657,6 +752,7 @@ impl Iterate for RestirDi<'_> {
     fn iterate(&mut self, s: &RenderSettings, iteration: u32, film: &mut Film) -> u64 {
         let before = self.stats.snapshot();
         self.resize(s.width, s.height);
+        let t = Instant::now();
         let primary = gbuffer::build(
             self.world,
             &s.camera,
@@ -667,19 +763,30 @@ impl Iterate for RestirDi<'_> {
             &mut self.gbuffer,
         );
         AtomicStats::add(&self.stats.primary_rays, primary);
+        self.build_domains();
+        let t = self.lap(t, |p| &mut p.gbuffer);
         self.initial_pass(s.seed, iteration);
+        let t = self.lap(t, |p| &mut p.initial_candidates);
+        if self.settings.filtered() {
+            self.visibility_pass(iteration);
+        }
+        let t = self.lap(t, |p| &mut p.visibility);
         if self.settings.temporal {
             self.temporal_pass(s.seed, iteration, &s.camera);
         }
+        let t = self.lap(t, |p| &mut p.temporal);
         if self.settings.spatial_samples > 0 {
             for pass in 0..self.settings.spatial_passes {
                 self.spatial_pass(s.seed, iteration, pass);
             }
         }
+        let t = self.lap(t, |p| &mut p.spatial);
         self.shade_pass(iteration, film);
-        // The final reservoirs and G-buffer become the next iteration's history.
+        self.lap(t, |p| &mut p.shading);
+        // The final reservoirs, G-buffer and domains become the next iteration's history.
         std::mem::swap(&mut self.prev_reservoirs, &mut self.reservoirs);
         std::mem::swap(&mut self.prev_gbuffer, &mut self.gbuffer);
+        std::mem::swap(&mut self.prev_domains, &mut self.domains);
         self.prev_camera = Some(s.camera.clone());
         let after = self.stats.snapshot();
         (after.primary_rays - before.primary_rays)

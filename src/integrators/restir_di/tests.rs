@@ -375,3 +375,94 @@ fn visibility_cache_bias_is_measured() {
         "expected the cache to save rays, it saved none"
     );
 }
+
+#[test]
+fn reservoir_aovs_record_the_final_reservoirs() {
+    let scene = generate::cornell_box();
+    let world = World::new(scene.clone()).expect("world");
+    let rs = RestirDiSettings::default();
+    let mut s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 3, 4);
+    s.aovs = AovSet::RESTIR;
+    let mut integrator = RestirDi::new(&world, rs.clone());
+    let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
+    let mut m_sum = vec![0.0f64; (SIZE * SIZE) as usize];
+    let mut w_sum = vec![0.0f64; (SIZE * SIZE) as usize];
+    for i in 0..3 {
+        integrator.iterate(&s, i, &mut film);
+        for (k, r) in integrator.final_reservoirs().iter().enumerate() {
+            m_sum[k] += r.reservoir.m as f64;
+            w_sum[k] += r.reservoir.w as f64;
+        }
+    }
+    let image = film.image();
+    let channel = |name: &str| image.channel(name).expect(name).data.clone();
+    let (m, w, light) = (
+        channel("restir.M"),
+        channel("restir.W"),
+        channel("restir.light"),
+    );
+    let mut with_light = 0;
+    for (k, r) in integrator.final_reservoirs().iter().enumerate() {
+        let expected_light = r
+            .reservoir
+            .y
+            .filter(|_| r.reservoir.w > 0.0)
+            .map_or(-1.0, |y| y.light as f32);
+        assert_eq!(
+            light[k], expected_light,
+            "pixel {k}: expected the last iteration's light {expected_light}, got {}",
+            light[k]
+        );
+        with_light += usize::from(light[k] >= 0.0);
+        let (em, ew) = ((m_sum[k] / 3.0) as f32, (w_sum[k] / 3.0) as f32);
+        assert!(
+            (m[k] - em).abs() <= 1e-4 * em && (w[k] - ew).abs() <= 1e-4 * ew.abs().max(1e-6),
+            "pixel {k}: expected mean M {em} and W {ew}, got {} and {}",
+            m[k],
+            w[k]
+        );
+        // A reservoir of a pixel that sees the box holds at least its own candidates.
+        assert!(
+            r.reservoir.m == 0.0 || r.reservoir.m >= rs.candidates as f32,
+            "pixel {k}: M {} below the {} initial candidates",
+            r.reservoir.m,
+            rs.candidates
+        );
+    }
+    assert!(
+        with_light > (SIZE * SIZE / 2) as usize,
+        "expected most pixels to hold a light, {with_light} do"
+    );
+}
+
+#[test]
+fn pass_times_are_recorded() {
+    let scene = generate::cornell_box();
+    let world = World::new(scene.clone()).expect("world");
+    let rs = RestirDiSettings::default();
+    let s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 2, 1);
+    let mut integrator = RestirDi::new(&world, rs);
+    let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
+    let start = std::time::Instant::now();
+    for i in 0..2 {
+        integrator.iterate(&s, i, &mut film);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let t = integrator.pass_seconds();
+    assert_eq!(integrator.stats().pass_seconds, t);
+    for (name, v) in [
+        ("gbuffer", t.gbuffer),
+        ("initial candidates", t.initial_candidates),
+        ("visibility", t.visibility),
+        ("temporal", t.temporal),
+        ("spatial", t.spatial),
+        ("shading", t.shading),
+    ] {
+        assert!(v > 0.0, "expected time in the {name} pass, got {v} s");
+    }
+    assert!(
+        t.total() <= wall,
+        "the passes took {} s, more than the {wall} s of the iterations",
+        t.total()
+    );
+}
