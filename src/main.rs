@@ -13,7 +13,6 @@ use restir::lights::LightSamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
 
-
 #[derive(Parser)]
 #[command(
     name = "restir",
@@ -205,8 +204,7 @@ fn bench(args: BenchArgs) -> Result<()> {
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
     }
-    std::fs::write(&output, report.to_markdown())
-        .with_context(|| output.display().to_string())?;
+    std::fs::write(&output, report.to_markdown()).with_context(|| output.display().to_string())?;
     print!("{}", report.table());
     println!("\n{}", report.timing_table());
     println!("-> {}", output.display());
@@ -309,11 +307,11 @@ fn render(args: RenderArgs) -> Result<()> {
                 args.visibility_cache.is_some(),
             ];
             if restir_flags.into_iter().any(|f| f) {
+                bail!("ReSTIR options need --integrator restir-di");
             }
             let reservoir_aovs = args.aov.unwrap_or_default().needing_reservoirs();
             if !reservoir_aovs.is_empty() {
                 bail!("the AOVs {reservoir_aovs} need --integrator restir-di (the path tracer has no reservoirs)");
-                bail!("ReSTIR options need --integrator restir-di");
             }
             let d = PathSettings::default();
             IntegratorSettings::Path(PathSettings {

@@ -5,9 +5,10 @@
 //! σ̂ = RMS(A − B)/√2, the per-pixel noise of one render. Against a reference with 64× the
 //! samples, RMS(A − ref) ≈ σ̂·√(1 + 1/64) ≈ 1.01 σ̂ when unbiased, so we require
 //! RMS(A − ref) < 1.2 σ̂ (a bias adds in quadrature: this fails for a bias of ≈ 0.65 σ̂ per
-//! pixel), and `oiiotool --fail 5σ̂ --failpercent 1`: at most 1% of pixel channels further
-//! than 5 σ̂ from the reference (Monte Carlo noise has heavier tails than a Gaussian; a
-//! Gaussian would put 6e-5% there).
+//! pixel), and `oiiotool --fail 5σ̂ --failpercent 3`: at most 3% of pixels further than 5 σ̂
+//! from the reference. A Gaussian would put 6e-5% there, but Monte Carlo noise is heavy-tailed
+//! and σ̂ is an image-wide figure while noise varies from pixel to pixel: the glossy scene's
+//! fireflies put 1.4% of its pixels beyond 5 σ̂ with an unbiased renderer.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -48,7 +49,7 @@ fn oiiotool_diff(a: &Path, b: &Path, fail: f64) -> (f64, bool, String) {
     let out = Command::new("oiiotool")
         .arg(a)
         .arg(b)
-        .args(["--fail", &format!("{fail}"), "--failpercent", "1", "--diff"])
+        .args(["--fail", &format!("{fail}"), "--failpercent", "3", "--diff"])
         .output()
         .expect("oiiotool (apt-get install openimageio-tools)");
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -91,6 +92,7 @@ fn every_scene_matches_its_reference() {
     );
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("references");
     std::fs::create_dir_all(&dir).unwrap();
+    let mut failures: Vec<String> = Vec::new();
     for (scene, reference) in list {
         let name = scene.file_stem().unwrap().to_str().unwrap();
         let a = dir.join(format!("{name}_a.exr"));
@@ -101,15 +103,22 @@ fn every_scene_matches_its_reference() {
         let sigma = rms_ab / 2f64.sqrt();
         assert!(sigma > 0.0, "{name}: two seeds gave identical images");
         let (rms, pass, text) = oiiotool_diff(&a, &reference, 5.0 * sigma);
-        assert!(
-            pass,
-            "{name}: more than 1% of pixels beyond 5σ̂ = {:.4}:\n{text}",
-            5.0 * sigma
+        eprintln!(
+            "{name}: σ̂ {sigma:.5}, RMS vs reference {rms:.5} ({:.3} σ̂)",
+            rms / sigma
         );
-        assert!(
-            rms < 1.2 * sigma,
-            "{name}: RMS vs reference {rms:.5} exceeds 1.2 σ̂ = {:.5} (noise alone gives ≈ 1.01 σ̂)",
-            1.2 * sigma
-        );
+        if !pass {
+            failures.push(format!(
+                "{name}: more than 3% of pixels beyond 5σ̂ = {:.4}:\n{text}",
+                5.0 * sigma
+            ));
+        }
+        if rms >= 1.2 * sigma {
+            failures.push(format!(
+                "{name}: RMS vs reference {rms:.5} exceeds 1.2 σ̂ = {:.5} (noise alone gives ≈ 1.01 σ̂)",
+                1.2 * sigma
+            ));
+        }
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -7,8 +7,7 @@ pub mod restir_di;
 
 pub use path::{PathSettings, PathTracer};
 pub use render::{
-    DEFAULT_HEIGHT, DEFAULT_SPP, DEFAULT_WIDTH, MAX_IMAGE_SIDE,
     render, Budget, IntegratorSettings, Progress, RenderError, RenderOutput, RenderSettings,
-    RenderStats,
+    RenderStats, DEFAULT_HEIGHT, DEFAULT_SPP, DEFAULT_WIDTH, MAX_IMAGE_SIDE,
 };
 pub use restir_di::{BiasCorrection, RestirDi, RestirDiError, RestirDiSettings, RestirDiStats};
