@@ -31,8 +31,8 @@ use std::path::PathBuf;
 /// Everything that can go wrong in the film module.
 #[derive(Debug, thiserror::Error)]
 pub enum FilmError {
-    /// An AOV name that is not one of `albedo`, `normal`, `depth`.
-    #[error("unknown AOV `{name}` (expected a comma-separated list of: albedo, normal, depth)")]
+    /// An AOV name that is not one of `albedo`, `normal`, `depth`, `m`, `w`, `light`.
+    #[error("unknown AOV `{name}` (expected a comma-separated list of: albedo, normal, depth, m, w, light)")]
     UnknownAov {
         /// The name as given.
         name: String,

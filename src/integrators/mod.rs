@@ -10,4 +10,6 @@ pub use render::{
     render, Budget, IntegratorSettings, Progress, RenderError, RenderOutput, RenderSettings,
     RenderStats, DEFAULT_HEIGHT, DEFAULT_SPP, DEFAULT_WIDTH, MAX_IMAGE_SIDE,
 };
-pub use restir_di::{BiasCorrection, RestirDi, RestirDiError, RestirDiSettings, RestirDiStats};
+pub use restir_di::{
+    BiasCorrection, RestirDi, RestirDiError, RestirDiPassSeconds, RestirDiSettings, RestirDiStats,
+};

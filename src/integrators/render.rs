@@ -115,6 +115,9 @@ pub enum RenderError {
         /// The reason.
         message: String,
     },
+    /// AOVs the chosen integrator cannot produce.
+    #[error("{0}")]
+    Aovs(String),
     /// A budget of zero samples or a non-positive time.
     #[error("invalid budget: {0}")]
     Budget(String),
@@ -185,6 +188,13 @@ pub fn render(
         }
         _ => {}
     }
+    if matches!(settings.integrator, IntegratorSettings::Path(_))
+        && !settings.aovs.needing_reservoirs().is_empty()
+    {
+        return Err(RenderError::Aovs(
+            "the reservoir AOVs (m, w, light) need --integrator restir-di".into(),
+        ));
+    }
     let mut film = Film::new(settings.width, settings.height, settings.aovs)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads)
@@ -231,4 +241,63 @@ pub fn render(
         stats,
         restir_di: restir.as_ref().map(RestirDi::stats),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::generate;
+
+    fn settings(world: &World, aovs: AovSet, integrator: IntegratorSettings) -> RenderSettings {
+        RenderSettings {
+            width: 4,
+            height: 3,
+            budget: Budget::Samples(1),
+            seed: 0,
+            threads: 1,
+            camera: world.scene.cameras[0].clone(),
+            aovs,
+            integrator,
+        }
+    }
+
+    #[test]
+    fn reservoir_aovs_need_restir() {
+        let world = World::new(generate::cornell_box()).expect("world");
+        let path = IntegratorSettings::default();
+        let s = settings(&world, AovSet::RESTIR, path.clone());
+        let err = render(&world, &s, &mut |_| true).err().expect("an error");
+        assert!(err.to_string().contains("restir-di"), "{err}");
+        let s = settings(&world, AovSet::SURFACE, path);
+        assert!(render(&world, &s, &mut |_| true).is_ok());
+        let restir = IntegratorSettings::RestirDi(Default::default());
+        let s = settings(&world, AovSet::RESTIR, restir);
+        assert!(render(&world, &s, &mut |_| true).is_ok());
+    }
+
+    #[test]
+    fn bad_budgets_are_errors() {
+        let world = World::new(generate::cornell_box()).expect("world");
+        let mut s = settings(&world, AovSet::EMPTY, IntegratorSettings::default());
+        s.budget = Budget::Samples(0);
+        assert!(matches!(
+            render(&world, &s, &mut |_| true),
+            Err(RenderError::Budget(_))
+        ));
+        s.budget = Budget::Seconds(f64::NAN);
+        assert!(matches!(
+            render(&world, &s, &mut |_| true),
+            Err(RenderError::Budget(_))
+        ));
+    }
+
+    #[test]
+    fn cancelling_stops_after_the_current_iteration() {
+        let world = World::new(generate::cornell_box()).expect("world");
+        let mut s = settings(&world, AovSet::EMPTY, IntegratorSettings::default());
+        s.budget = Budget::Samples(50);
+        let out = render(&world, &s, &mut |p| p.iterations_done < 3).expect("render");
+        assert!(out.stats.cancelled);
+        assert_eq!(out.stats.iterations, 3);
+    }
 }
