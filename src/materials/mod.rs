@@ -222,22 +222,6 @@ impl Material {
             None => self.emissive,
         }
     }
-
-    /// A per-channel upper bound of [`Material::emission`] anywhere on the surface (factor ×
-    /// the largest decoded texel).
-    pub fn max_emission(&self, textures: &[Texture]) -> Vec3 {
-        if !self.is_emissive() {
-            return Vec3::ZERO;
-        }
-        match self
-            .emissive_texture
-            .as_ref()
-            .and_then(|t| t.resolve(textures))
-        {
-            Some(texture) => self.emissive * texture.max_srgb_decoded(),
-            None => self.emissive,
-        }
-    }
 }
 
 #[cfg(test)]
@@ -280,12 +264,6 @@ mod tests {
         assert!(
             (avg - want).abs().max_element() < 1e-5,
             "expected {want}, got {avg}"
-        );
-        let max = m.max_emission(&textures);
-        let want = Vec3::new(2.0, 4.0, 8.0 * d);
-        assert!(
-            (max - want).abs().max_element() < 1e-5,
-            "expected {want}, got {max}"
         );
         // A dangling texture index falls back to the factor.
         assert_eq!(

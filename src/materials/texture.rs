@@ -202,14 +202,6 @@ impl Texture {
         });
         (sum / self.texels.len() as f64).as_vec3()
     }
-
-    /// The per-channel maximum of the sRGB-decoded RGB over all texels (a bound on any filtered
-    /// lookup, since bilinear weights are convex).
-    pub fn max_srgb_decoded(&self) -> Vec3 {
-        self.texels.iter().fold(Vec3::ZERO, |acc, t| {
-            acc.max(srgb_to_linear_vec3(t.truncate()))
-        })
-    }
 }
 
 /// Reduces a coordinate of a periodic wrap mode into one period ([0, 1) for repeat, [0, 2) for
@@ -385,7 +377,7 @@ mod tests {
     }
 
     #[test]
-    fn averages_and_max() {
+    fn averages() {
         let t = tex2x2();
         let avg = t.average();
         assert!(close(avg, Vec4::new(0.5, 0.5, 0.5, 0.75)), "got {avg}");
@@ -396,7 +388,6 @@ mod tests {
             (lin - Vec3::splat(want)).abs().max_element() < 1e-6,
             "got {lin}"
         );
-        assert_eq!(g.max_srgb_decoded(), Vec3::ONE);
         g.texels.clear();
         assert_eq!(g.average(), Vec4::ZERO);
     }
