@@ -283,6 +283,17 @@ impl Film {
     /// [`rejected_samples`](Self::rejected_samples)) or, as a caller bug caught by a debug
     /// assertion, if the pixel is outside the film.
     pub fn add_sample(&mut self, x: u32, y: u32, sample: &FilmSample) -> bool {
+        self.add_at(x, y, sample, None)
+    }
+
+    /// Adds a sample, with the reservoir layers when given, to pixel (`x`, `y`).
+    fn add_at(
+        &mut self,
+        x: u32,
+        y: u32,
+        sample: &FilmSample,
+        reservoir: Option<&ReservoirAov>,
+    ) -> bool {
         if x >= self.width || y >= self.height {
             debug_assert!(
                 false,
@@ -292,7 +303,7 @@ impl Film {
             return false;
         }
         let i = y as usize * self.width as usize + x as usize;
-        self.buffers.view().add(i, sample, None)
+        self.buffers.view().add(i, sample, reservoir)
     }
 
     /// As [`add_sample`](Self::add_sample), from an integrator with reservoirs: also records
@@ -308,18 +319,7 @@ impl Film {
         w: f32,
         light: Option<u32>,
     ) -> bool {
-        if x >= self.width || y >= self.height {
-            debug_assert!(
-                false,
-                "pixel ({x}, {y}) outside a {}x{} film",
-                self.width, self.height
-            );
-            return false;
-        }
-        let i = y as usize * self.width as usize + x as usize;
-        self.buffers
-            .view()
-            .add(i, sample, Some(&ReservoirAov { m, w, light }))
+        self.add_at(x, y, sample, Some(&ReservoirAov { m, w, light }))
     }
 
     /// The film's rows as independent mutable views, for `rows_mut().for_each(|row| ...)` on
