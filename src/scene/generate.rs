@@ -37,8 +37,18 @@ const LUMINANCE: Vec3 = Vec3::new(0.2126, 0.7152, 0.0722);
 pub const MANY_LIGHTS_POWER: f32 = 3000.0;
 
 /// Circumradius (m) of a [`many_lights`] triangle when there are 1000 of them; it shrinks with
-/// the cube root of the count so that the lights keep their spacing-to-size ratio.
-const MANY_LIGHTS_RADIUS_AT_1K: f32 = 0.3;
+/// the square root of the count so that the emitters' total area stays the same.
+const MANY_LIGHTS_RADIUS_AT_1K: f32 = 0.15;
+
+/// Least distance (m) between a [`many_lights`] triangle and a box: lanterns hang in the open,
+/// not against walls (a light a few millimetres from a wall makes a spot too small and bright
+/// for any light sampler to matter against pixel antialiasing).
+const MANY_LIGHTS_CLEARANCE: f32 = 0.75;
+
+/// Largest angle (radians, 10°) between a [`many_lights`] triangle's emitting side and straight
+/// down: the one-sided lanterns shine downward, so the "overview" camera above them sees only
+/// their backs, never their emission (every pixel then measures reflected light).
+const MANY_LIGHTS_MAX_TILT: f32 = 10.0 * PI / 180.0;
 
 /// Number of radiance levels in an emitter palette (log-uniform over the palette's decades).
 const PALETTE_LEVELS: usize = 16;
@@ -568,19 +578,25 @@ pub fn default_scene() -> Scene {
 // The many-light benchmark scene
 
 /// A procedural many-light scene for benchmarks, with exactly `emissive_triangles` emissive
-/// triangles.
+/// triangles: a night-time plaza of many small hanging lanterns.
 ///
-/// A 40 m × 40 m ground and up to 25 boxes (a jittered 5 × 5 grid, some left out, heights
-/// 0.5–4 m) under a cloud of small triangles scattered over x, z ∈ [−14, 14] m and
-/// y ∈ [0.3, 6] m, kept out of the boxes. Each triangle faces a random direction (mostly
-/// downward and sideways: cos θ to +Y uniform in [−1, 0.4]) and takes one of 8 hues at one of
-/// 16 radiance levels log-uniform over two decades, so power-proportional light selection
-/// matters. Triangle sizes shrink with the cube root of the count and radiances are scaled so
-/// that the total emitted power is [`MANY_LIGHTS_POWER`] for every count: images at different
-/// counts are comparable. Everything depends only on `(emissive_triangles, seed)`.
+/// A 60 m × 60 m ground and up to 64 boxes (a jittered 8 × 8 grid over x, z ∈ [−21, 21] m,
+/// some left out, heights 0.5–4.5 m) among small triangles scattered over x, z ∈ [−26, 26] m in
+/// a layer y ∈ [1, 3] m, at least 0.75 m from every box. Each triangle emits from one side only,
+/// facing downward within 10° (uniform in that cone), and takes one of 8 hues at one of 16
+/// radiance levels log-uniform over two decades, so power-proportional light selection matters.
+/// The lighting is local, as in production many-light scenes (streets, markets, sets strung
+/// with practicals): a shading point is lit mostly by the few lanterns within a metre or two
+/// and its visible neighbourhood, which is what light selection by power alone cannot find.
+///
+/// Triangle sizes shrink with the square root of the count, so the emitters cover the same
+/// share of the view at every count, and radiances are scaled so that the total emitted power
+/// is [`MANY_LIGHTS_POWER`]: images at different counts are comparable. Everything depends
+/// only on `(emissive_triangles, seed)`.
 ///
 /// The lights are one mesh built without per-triangle allocation (1M triangles build in a
-/// fraction of a second in release builds). The camera is "overview".
+/// fraction of a second in release builds). The camera is "overview", looking down over the
+/// plaza so that most pixels see lit surfaces.
 pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
     let mut scene = Scene::default();
     scene.materials.push(diffuse("ground", Vec3::splat(0.6)));
@@ -590,18 +606,18 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
     let (ground, occluder) = (0, 1);
 
     let mut plane = MeshBuilder::new("ground");
-    plane.rect(Vec3::ZERO, Vec3::Y, Vec3::Z, 20.0, 20.0, ground);
+    plane.rect(Vec3::ZERO, Vec3::Y, Vec3::Z, 30.0, 30.0, ground);
     add_static(&mut scene, plane.finish());
 
     // Occluders: a jittered grid of boxes.
     let mut layout = Rng::new(seed, 0x6C61_796F_7574);
     let mut boxes = Vec::new();
-    for gx in 0..5 {
-        for gz in 0..5 {
+    for gx in 0..8 {
+        for gz in 0..8 {
             if layout.next_f32() < 0.3 {
                 continue;
             }
-            let height = 0.5 + 3.5 * layout.next_f32();
+            let height = 0.5 + 4.0 * layout.next_f32();
             let half = Vec3::new(
                 0.5 + 0.75 * layout.next_f32(),
                 0.5 * height,
@@ -609,9 +625,9 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
             );
             let jitter = 1.5 * (layout.next_vec2() - Vec2::splat(0.5));
             let center = Vec3::new(
-                -12.0 + 6.0 * gx as f32 + jitter.x,
+                -21.0 + 6.0 * gx as f32 + jitter.x,
                 0.5 * height,
-                -12.0 + 6.0 * gz as f32 + jitter.y,
+                -21.0 + 6.0 * gz as f32 + jitter.y,
             );
             let yaw = TAU * layout.next_f32();
             boxes.push(OrientedBox { center, half, yaw });
@@ -629,17 +645,20 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
 
     // Lights: equilateral-ish triangles around random centres, random orientation.
     let n = emissive_triangles;
-    let radius = (MANY_LIGHTS_RADIUS_AT_1K * (1000.0 / n.max(1) as f32).cbrt()).clamp(0.02, 1.0);
+    let radius = (MANY_LIGHTS_RADIUS_AT_1K * (1000.0 / n.max(1) as f32).sqrt()).clamp(0.002, 1.0);
     let palette = EmitterPalette {
         first: scene.materials.len() as u32,
         decades: 2.0,
     };
     let mut rng = Rng::new(seed, 0x6C69_6768_7473);
     let mut lights = MeshBuilder::with_capacity("lights", 3 * n, n);
-    let (lo, hi) = (Vec3::new(-14.0, 0.3, -14.0), Vec3::new(14.0, 6.0, 14.0));
+    let (lo, hi) = (Vec3::new(-26.0, 1.0, -26.0), Vec3::new(26.0, 3.0, 26.0));
     // Σ π·A·(relative radiance): the power at relative radiance 1 per unit luminance.
     let mut weighted_area = 0f64;
-    let keep_out: Vec<GrownBox> = boxes.iter().map(|b| b.grown(radius)).collect();
+    let keep_out: Vec<GrownBox> = boxes
+        .iter()
+        .map(|b| b.grown(MANY_LIGHTS_CLEARANCE + radius))
+        .collect();
     for _ in 0..n {
         let mut center = uniform_in(&mut rng, lo, hi);
         for _ in 0..32 {
@@ -648,7 +667,8 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
             }
             center = uniform_in(&mut rng, lo, hi);
         }
-        let cos_theta = -1.0 + 1.4 * rng.next_f32();
+        // Uniform over the downward cone of half-angle MANY_LIGHTS_MAX_TILT.
+        let cos_theta = -(1.0 - (1.0 - MANY_LIGHTS_MAX_TILT.cos()) * rng.next_f32());
         let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
         let phi = TAU * rng.next_f32();
         let normal = Vec3::new(sin_theta * phi.cos(), cos_theta, sin_theta * phi.sin());
@@ -684,8 +704,8 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
 
     scene.cameras.push(look_at(
         "overview",
-        Vec3::new(0.0, 10.0, 26.0),
-        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(0.0, 16.0, 28.0),
+        Vec3::new(0.0, 0.0, 2.0),
         45.0,
     ));
     scene
@@ -1249,18 +1269,17 @@ mod tests {
             "expected radiances over two decades, got ratio {}",
             max / min
         );
-        // Mostly facing down or sideways: the fraction facing up (cos θ > 0) is 0.4/1.4.
-        let up = scene.meshes[2]
-            .normals
-            .as_ref()
-            .map(|n| n.iter().step_by(3).filter(|v| v.y > 0.0).count())
-            .unwrap_or(0);
-        let fraction = up as f64 / 5000.0;
-        let expected = 0.4 / 1.4;
-        // Binomial standard error ≈ 0.0064; 5 sigma.
+        // Every light faces down within the tilt cone (its front normal is the vertex normal).
+        let normals = scene.meshes[2].normals.as_ref().expect("light normals");
+        let tilted = normals
+            .iter()
+            .filter(|v| -v.y < MANY_LIGHTS_MAX_TILT.cos() - 1e-5)
+            .count();
+        assert_eq!(tilted, 0, "lights tilted more than 10° from straight down");
+        let min_cos = normals.iter().map(|v| -v.y).fold(1.0f32, f32::min);
         assert!(
-            (fraction - expected).abs() < 0.032,
-            "expected {expected:.3} of the lights facing up, saw {fraction:.3}"
+            min_cos < 0.99,
+            "tilts should fill the cone, the largest is only acos({min_cos})"
         );
     }
 
