@@ -29,7 +29,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use crate::film::{self, FilmError, Image, REL_MSE_EPSILON};
 use crate::integrators::{
     self, BiasCorrection, Budget, IntegratorSettings, PathSettings, RenderError, RenderOutput,
-    RenderSettings, RestirDiSettings, RestirDiStats,
+    RenderSettings, RestirDiError, RestirDiPassSeconds, RestirDiSettings, RestirDiStats,
 };
 use crate::lights::LightSamplerKind;
 use crate::scene::{self, generate};
@@ -41,6 +41,9 @@ pub enum BenchError {
     /// A setting out of range.
     #[error("invalid benchmark setting: {0}")]
     InvalidSetting(String),
+    /// The base ReSTIR DI settings of the ReSTIR rows are out of range.
+    #[error("invalid ReSTIR DI settings of the benchmark: {0}")]
+    Restir(#[from] RestirDiError),
     /// Building a scene's ray-tracing structure failed.
     #[error("{lights} lights: {source}")]
     World {
@@ -92,6 +95,9 @@ pub struct BenchSettings {
     pub threads: usize,
     /// Equal-time measurements per method and light count (median reported). Default 1.
     pub repeat: u32,
+    /// The ReSTIR DI settings of the RIS and ReSTIR rows (see [`Method::integrator`]); each
+    /// ReSTIR row overrides `bias_correction`. Default [`RestirDiSettings::default`].
+    pub restir: RestirDiSettings,
 }
 
 impl Default for BenchSettings {
@@ -106,6 +112,7 @@ impl Default for BenchSettings {
             scene_seed: 1,
             threads: 0,
             repeat: 1,
+            restir: RestirDiSettings::default(),
         }
     }
 }
@@ -138,7 +145,33 @@ impl BenchSettings {
         if self.repeat == 0 {
             return bad("repeat must be at least 1".into());
         }
+        for method in self.methods() {
+            if let IntegratorSettings::RestirDi(r) = method.integrator(&self.restir) {
+                r.validate()?;
+            }
+        }
         Ok(())
+    }
+
+    /// True when [`restir`](Self::restir) equals [`RestirDiSettings::default`] in everything
+    /// but `bias_correction` (which the ReSTIR rows choose themselves).
+    pub fn restir_is_default(&self) -> bool {
+        let d = RestirDiSettings::default();
+        RestirDiSettings {
+            bias_correction: d.bias_correction,
+            ..self.restir.clone()
+        } == d
+    }
+
+    /// The methods this benchmark measures, in table order: every [`Method::ALL`] entry, with
+    /// [`Method::RestirPairwiseDefaults`] only when [`restir`](Self::restir) is not the default
+    /// (otherwise it would repeat [`Method::RestirPairwise`]).
+    pub fn methods(&self) -> Vec<Method> {
+        let with_defaults = !self.restir_is_default();
+        Method::ALL
+            .into_iter()
+            .filter(|&m| with_defaults || m != Method::RestirPairwiseDefaults)
+            .collect()
     }
 }
 
@@ -157,17 +190,21 @@ pub enum Method {
     RestirTalbot,
     /// ReSTIR DI, bias correction `pairwise`.
     RestirPairwise,
+    /// ReSTIR DI at [`RestirDiSettings::default`] (pairwise), whatever the benchmark's base
+    /// settings; measured only when they differ from the defaults.
+    RestirPairwiseDefaults,
 }
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::PathUniform,
         Method::PathPower,
         Method::Ris,
         Method::RestirNone,
         Method::RestirTalbot,
         Method::RestirPairwise,
+        Method::RestirPairwiseDefaults,
     ];
 
     /// The method's name in the table.
@@ -179,19 +216,28 @@ impl Method {
             Method::RestirNone => "ReSTIR DI, none",
             Method::RestirTalbot => "ReSTIR DI, talbot",
             Method::RestirPairwise => "ReSTIR DI, pairwise",
+            Method::RestirPairwiseDefaults => "ReSTIR DI, pairwise, defaults",
         }
     }
 
-    /// True for the ReSTIR DI configurations with temporal and spatial reuse.
+    /// True for the ReSTIR DI rows (reuse as configured, a bias correction of their own); false
+    /// for the path tracers and RIS.
     pub fn is_restir(self) -> bool {
         matches!(
             self,
-            Method::RestirNone | Method::RestirTalbot | Method::RestirPairwise
+            Method::RestirNone
+                | Method::RestirTalbot
+                | Method::RestirPairwise
+                | Method::RestirPairwiseDefaults
         )
     }
 
-    /// The integrator settings of the method (every other setting at its default).
-    pub fn integrator(self) -> IntegratorSettings {
+    /// The integrator settings of the method. The path tracers use `max_depth = 1` and ignore
+    /// `restir`; RIS is `restir` with temporal, spatial and visibility reuse off; the ReSTIR
+    /// rows are `restir` with their own `bias_correction`, except
+    /// [`RestirPairwiseDefaults`](Method::RestirPairwiseDefaults), which is
+    /// [`RestirDiSettings::default`].
+    pub fn integrator(self, restir: &RestirDiSettings) -> IntegratorSettings {
         let path = |light_sampler| {
             IntegratorSettings::Path(PathSettings {
                 max_depth: 1,
@@ -199,10 +245,10 @@ impl Method {
                 ..PathSettings::default()
             })
         };
-        let restir = |bias_correction| {
+        let with_bias_correction = |bias_correction| {
             IntegratorSettings::RestirDi(RestirDiSettings {
                 bias_correction,
-                ..RestirDiSettings::default()
+                ..restir.clone()
             })
         };
         match self {
@@ -212,11 +258,14 @@ impl Method {
                 temporal: false,
                 spatial_passes: 0,
                 visibility_reuse: false,
-                ..RestirDiSettings::default()
+                ..restir.clone()
             }),
-            Method::RestirNone => restir(BiasCorrection::None),
-            Method::RestirTalbot => restir(BiasCorrection::Talbot),
-            Method::RestirPairwise => restir(BiasCorrection::Pairwise),
+            Method::RestirNone => with_bias_correction(BiasCorrection::None),
+            Method::RestirTalbot => with_bias_correction(BiasCorrection::Talbot),
+            Method::RestirPairwise => with_bias_correction(BiasCorrection::Pairwise),
+            Method::RestirPairwiseDefaults => {
+                IntegratorSettings::RestirDi(RestirDiSettings::default())
+            }
         }
     }
 }
@@ -262,6 +311,27 @@ impl Run {
     pub fn seconds_per_iteration(&self) -> f64 {
         self.seconds / f64::from(self.iterations.max(1))
     }
+}
+
+/// The ReSTIR DI passes of the per-pass timing table, in frame order: the column name and the
+/// pass's accumulated seconds.
+pub const PASSES: [(&str, fn(&RestirDiPassSeconds) -> f64); 6] = [
+    ("G-buffer", |p| p.gbuffer),
+    ("candidates", |p| p.initial_candidates),
+    ("visibility", |p| p.visibility),
+    ("temporal", |p| p.temporal),
+    ("spatial", |p| p.spatial),
+    ("shading", |p| p.shading),
+];
+
+/// Seconds per iteration of each ReSTIR DI pass, medians over the repeats.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PassTimes {
+    /// One entry per [`PASSES`] entry, in that order.
+    pub passes: [f64; PASSES.len()],
+    /// The median over the repeats of the sum over the passes (the sum of `passes` when there
+    /// is one repeat).
+    pub total: f64,
 }
 
 /// The measurements of one method at one light count.
@@ -315,6 +385,23 @@ impl MethodResult {
         .unwrap_or(f64::NAN)
     }
 
+    /// Seconds per iteration of each ReSTIR DI pass ([`RestirDiStats::pass_seconds`] divided by
+    /// the run's iterations), medians over the repeats; `None` for the path tracer.
+    pub fn pass_seconds_per_iteration(&self) -> Option<PassTimes> {
+        let per_run: Vec<(RestirDiPassSeconds, f64)> = self
+            .runs
+            .iter()
+            .map(|r| Some((r.restir_di?.pass_seconds, f64::from(r.iterations.max(1)))))
+            .collect::<Option<_>>()?;
+        let med = |f: &dyn Fn(&RestirDiPassSeconds) -> f64| {
+            median(&per_run.iter().map(|(p, n)| f(p) / n).collect::<Vec<_>>()).unwrap_or(f64::NAN)
+        };
+        Some(PassTimes {
+            passes: PASSES.map(|(_, pass)| med(&pass)),
+            total: med(&RestirDiPassSeconds::total),
+        })
+    }
+
     /// Rays per pixel per iteration by ReSTIR DI stage (primary, visibility reuse, MIS shadow
     /// rays, shading), summed over the repeats; `None` for the path tracer.
     pub fn restir_rays_per_pixel(&self, pixels: u64) -> Option<[f64; 4]> {
@@ -340,7 +427,7 @@ pub struct LightCountResult {
     pub lights: usize,
     /// The reference.
     pub reference: ReferenceInfo,
-    /// One entry per [`Method`], in [`Method::ALL`] order.
+    /// One entry per measured method, in [`BenchSettings::methods`] order.
     pub methods: Vec<MethodResult>,
 }
 
@@ -630,7 +717,7 @@ pub fn run(
         };
         // 1. The reference, as two independent halves.
         let half = Budget::Samples(settings.reference_spp / 2);
-        let reference_method = Method::PathPower.integrator();
+        let reference_method = Method::PathPower.integrator(&settings.restir);
         let a = render(
             reference_method.clone(),
             half,
@@ -678,12 +765,13 @@ pub fn run(
             100.0 * reference_info.surface_fraction
         ));
         // 2. Equal-time renders.
-        let mut methods = Vec::with_capacity(Method::ALL.len());
-        for method in Method::ALL {
+        let measured = settings.methods();
+        let mut methods = Vec::with_capacity(measured.len());
+        for method in measured {
             let mut runs = Vec::with_capacity(settings.repeat as usize);
             for repeat in 0..settings.repeat {
                 let out = render(
-                    method.integrator(),
+                    method.integrator(&settings.restir),
                     Budget::Seconds(settings.seconds),
                     derive_seed(settings.seed, 0, u64::from(repeat)),
                     method.name(),
@@ -699,8 +787,12 @@ pub fn run(
                     seconds: out.stats.seconds,
                     restir_di: out.restir_di,
                 };
+                let passes = run
+                    .restir_di
+                    .map(|r| format_passes(&r.pass_seconds, run.iterations))
+                    .unwrap_or_default();
                 log(&format!(
-                    "{lights} lights: {method} (repeat {}): relMSE {rel_mse:.3e} (surfaces {rel_mse_surfaces:.3e}), {} iterations, {:.1} ms/iteration",
+                    "{lights} lights: {method} (repeat {}): relMSE {rel_mse:.3e} (surfaces {rel_mse_surfaces:.3e}), {} iterations, {:.1} ms/iteration{passes}",
                     repeat + 1,
                     run.iterations,
                     1e3 * run.seconds_per_iteration()
@@ -735,6 +827,17 @@ fn group_thousands(n: usize) -> String {
         out.push(c);
     }
     out
+}
+
+/// ` (G-buffer 1.20, candidates 3.40, ... ms)`: the passes' milliseconds per iteration of one
+/// run, for the log.
+fn format_passes(p: &RestirDiPassSeconds, iterations: u32) -> String {
+    let n = f64::from(iterations.max(1));
+    let parts: Vec<String> = PASSES
+        .iter()
+        .map(|(name, pass)| format!("{name} {:.2}", 1e3 * pass(p) / n))
+        .collect();
+    format!(" ({} ms)", parts.join(", "))
 }
 
 /// A ratio as `0.123x`, or `n/a`.
@@ -836,7 +939,7 @@ impl BenchReport {
         t.push('\n');
         t.push_str(&sep);
         t.push('\n');
-        for method in Method::ALL {
+        for method in self.methods() {
             let times: Vec<Option<f64>> = self
                 .results
                 .iter()
@@ -863,6 +966,85 @@ impl BenchReport {
             t.push('\n');
         }
         t
+    }
+
+    /// The methods in the results, in table order (those of the first light count, then any
+    /// others).
+    pub fn methods(&self) -> Vec<Method> {
+        let mut methods: Vec<Method> = Vec::new();
+        for m in self.results.iter().flat_map(|lc| &lc.methods) {
+            if !methods.contains(&m.method) {
+                methods.push(m.method);
+            }
+        }
+        methods
+    }
+
+    /// Milliseconds per iteration of each ReSTIR DI pass and their total, one row per light
+    /// count and ReSTIR DI method (RIS and the ReSTIR rows), medians over the repeats.
+    pub fn pass_table(&self) -> String {
+        let mut t = String::from("| lights | method |");
+        let mut sep = String::from("|---:|:---|");
+        for (name, _) in PASSES {
+            let _ = write!(t, " {name} |");
+            sep.push_str("---:|");
+        }
+        t.push_str(" total |\n");
+        sep.push_str("---:|\n");
+        t.push_str(&sep);
+        for lc in &self.results {
+            for m in &lc.methods {
+                if let Some(p) = m.pass_seconds_per_iteration() {
+                    let _ = write!(t, "| {} | {} |", group_thousands(lc.lights), m.method);
+                    for s in p.passes {
+                        let _ = write!(t, " {:.2} |", 1e3 * s);
+                    }
+                    let _ = writeln!(t, " {:.2} |", 1e3 * p.total);
+                }
+            }
+        }
+        t
+    }
+
+    /// Growth of each pass's time per iteration of [`Method::RestirPairwise`] from the smallest
+    /// to the largest light count: ms per iteration at both and their ratio, one row per pass
+    /// and one for the total. `None` when fewer than two different light counts have that
+    /// method's pass times.
+    pub fn pass_growth_table(&self) -> Option<String> {
+        let method = Method::RestirPairwise;
+        let timed: Vec<(usize, PassTimes)> = self
+            .results
+            .iter()
+            .filter_map(|lc| Some((lc.lights, lc.method(method)?.pass_seconds_per_iteration()?)))
+            .collect();
+        let small = timed.iter().min_by_key(|(n, _)| *n)?;
+        let large = timed.iter().max_by_key(|(n, _)| *n)?;
+        if small.0 == large.0 {
+            return None;
+        }
+        let (ns, nl) = (group_thousands(small.0), group_thousands(large.0));
+        let mut t = String::new();
+        let _ = writeln!(
+            t,
+            "| pass ({method}) | ms/iter @ {ns} | ms/iter @ {nl} | {nl} / {ns} |"
+        );
+        t.push_str("|:---|---:|---:|---:|\n");
+        let rows = PASSES
+            .iter()
+            .enumerate()
+            .map(|(i, (name, _))| (*name, small.1.passes[i], large.1.passes[i]))
+            .chain(std::iter::once(("total", small.1.total, large.1.total)));
+        for (name, a, b) in rows {
+            let ratio = (a > 0.0).then(|| b / a);
+            let _ = writeln!(
+                t,
+                "| {name} | {:.2} | {:.2} | {} |",
+                1e3 * a,
+                1e3 * b,
+                format_ratio(ratio)
+            );
+        }
+        Some(t)
     }
 
     /// ReSTIR DI rays per pixel per iteration, by stage.
@@ -924,11 +1106,28 @@ impl BenchReport {
              for every method); \"all\" counts every pixel. The ratios are of the relMSE less \
              the reference's own (below) to the power-selection path tracer's, same pixels \
              (below 1 is better). \
-             All path tracers use `max_depth = 1`; RIS is ReSTIR DI with temporal, spatial and \
-             visibility reuse off (32 light candidates); the ReSTIR rows use the default \
-             settings (32 candidates, visibility reuse, temporal reuse with M cap 20, one spatial \
-             pass of 5 neighbours in 30 px).\n\n",
+             All path tracers use `max_depth = 1`. ",
         );
+        let rows = if s.restir_is_default() {
+            "the ReSTIR rows use the default settings"
+        } else {
+            "the ReSTIR rows (except \"defaults\") use"
+        };
+        let _ = write!(
+            out,
+            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off ({}); {rows}: {}.",
+            describe_candidates(&s.restir),
+            describe_restir(&s.restir)
+        );
+        if !s.restir_is_default() {
+            let _ = write!(
+                out,
+                " \"{}\" uses the library defaults: {}.",
+                Method::RestirPairwiseDefaults,
+                describe_restir(&RestirDiSettings::default())
+            );
+        }
+        out.push_str("\n\n");
         out.push_str(&self.table());
         out.push_str("\n## Reference\n\n");
         out.push_str(
@@ -944,10 +1143,69 @@ impl BenchReport {
              spatial, shading), and its growth with the light count.\n\n",
         );
         out.push_str(&self.timing_table());
+        out.push_str("\n## Time per iteration by pass\n\n");
+        out.push_str(
+            "Milliseconds per iteration of each ReSTIR DI pass (the integrator's accumulated \
+             wall-clock seconds per pass divided by the iterations done; median over the \
+             repeats). The total is the sum over the passes; the rest of the time per iteration \
+             above is the render loop's own (film, progress).\n\n",
+        );
+        out.push_str(&self.pass_table());
+        match self.pass_growth_table() {
+            Some(g) => {
+                let _ = write!(
+                    out,
+                    "\nGrowth of each pass of {} with the light count:\n\n{g}",
+                    Method::RestirPairwise
+                );
+            }
+            None => out.push_str("\n(One light count: no growth per pass to show.)\n"),
+        }
         out.push_str("\n## ReSTIR DI rays per pixel per iteration\n\n");
         out.push_str(&self.rays_table());
         out
     }
+}
+
+/// The initial candidates of `r` in words, e.g. `32 light candidates` or `32 light and 1 BSDF
+/// candidates`.
+pub fn describe_candidates(r: &RestirDiSettings) -> String {
+    match r.bsdf_candidates {
+        0 => format!("{} light candidates", r.candidates),
+        b => format!("{} light and {b} BSDF candidates", r.candidates),
+    }
+}
+
+/// The ReSTIR DI settings of `r` that shape the benchmark rows, in words: candidates, visibility
+/// reuse, temporal reuse and its M cap, spatial reuse, the visibility cache, and the light
+/// sampler when it is not the default power sampler.
+pub fn describe_restir(r: &RestirDiSettings) -> String {
+    let on_off = |b: bool| if b { "on" } else { "off" };
+    let mut parts = vec![
+        describe_candidates(r),
+        format!("visibility reuse {}", on_off(r.visibility_reuse)),
+        if r.temporal {
+            format!("temporal reuse on with M cap {}", r.m_cap)
+        } else {
+            "temporal reuse off".to_string()
+        },
+        match r.spatial_passes {
+            0 => "spatial reuse off".to_string(),
+            n => format!(
+                "{n} spatial pass{} of {} neighbours in {} px",
+                if n == 1 { "" } else { "es" },
+                r.spatial_samples,
+                r.radius
+            ),
+        },
+    ];
+    if r.visibility_cache {
+        parts.push("visibility cache on".to_string());
+    }
+    if r.light_sampler != RestirDiSettings::default().light_sampler {
+        parts.push(format!("{} light sampler", r.light_sampler));
+    }
+    parts.join(", ")
 }
 
 /// An iteration count: integral when it is one, else with one decimal (medians of two).
@@ -1075,13 +1333,43 @@ mod tests {
         );
     }
 
+    /// The base ReSTIR settings of [`fake_report`]: temporal reuse off, radius 8.
+    fn fake_restir() -> RestirDiSettings {
+        RestirDiSettings {
+            temporal: false,
+            radius: 8.0,
+            ..RestirDiSettings::default()
+        }
+    }
+
+    /// Pass seconds of a run of `iterations` iterations: per iteration G-buffer 1 ms,
+    /// candidates 2 ms × `candidates_factor`, visibility 0.5, temporal 0.25, spatial 1.5,
+    /// shading 0.75 ms, all times `scale`.
+    fn fake_passes(iterations: u32, candidates_factor: f64, scale: f64) -> RestirDiPassSeconds {
+        let k = 1e-3 * scale * f64::from(iterations);
+        RestirDiPassSeconds {
+            gbuffer: k,
+            initial_candidates: 2.0 * candidates_factor * k,
+            visibility: 0.5 * k,
+            temporal: 0.25 * k,
+            spatial: 1.5 * k,
+            shading: 0.75 * k,
+        }
+    }
+
+    /// Every method at 1 000 and 1 000 000 lights, three repeats each. The ReSTIR DI methods'
+    /// per-iteration pass times are [`fake_passes`] scaled by 1, 2 and 4 in the three repeats
+    /// (median 2), with candidates 3 times slower at 1 000 000 lights.
     fn fake_report() -> BenchReport {
-        let run = |rel_mse, iterations| Run {
+        let run = |rel_mse, iterations, stats: Option<RestirDiPassSeconds>| Run {
             rel_mse,
             rel_mse_surfaces: 0.5 * rel_mse,
             iterations,
             seconds: 1.0,
-            restir_di: None,
+            restir_di: stats.map(|pass_seconds| RestirDiStats {
+                pass_seconds,
+                ..RestirDiStats::default()
+            }),
         };
         let results = [1000usize, 1_000_000]
             .into_iter()
@@ -1097,19 +1385,30 @@ mod tests {
                 methods: Method::ALL
                     .into_iter()
                     .enumerate()
-                    .map(|(i, method)| MethodResult {
-                        method,
-                        runs: vec![
-                            run(0.1 / (i + 1) as f64 + 0.001, 10),
-                            run(0.5, 20),
-                            run(0.0, 30),
-                        ],
+                    .map(|(i, method)| {
+                        let restir = matches!(
+                            method.integrator(&fake_restir()),
+                            IntegratorSettings::RestirDi(_)
+                        );
+                        let factor = if lights > 1000 { 3.0 } else { 1.0 };
+                        let passes = |n, scale| restir.then(|| fake_passes(n, factor, scale));
+                        MethodResult {
+                            method,
+                            runs: vec![
+                                run(0.1 / (i + 1) as f64 + 0.001, 10, passes(10, 1.0)),
+                                run(0.5, 20, passes(20, 2.0)),
+                                run(0.0, 30, passes(30, 4.0)),
+                            ],
+                        }
                     })
                     .collect(),
             })
             .collect();
         BenchReport {
-            settings: BenchSettings::default(),
+            settings: BenchSettings {
+                restir: fake_restir(),
+                ..BenchSettings::default()
+            },
             machine: MachineInfo {
                 cpu_model: "Test CPU".into(),
                 cores: 2,
@@ -1155,8 +1454,176 @@ mod tests {
             "2024-01-01",
             "`restir bench`",
             "| 1,000,000 / 1,000 |",
+            "## Time per iteration by pass",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
+        }
+    }
+
+    #[test]
+    fn header_states_the_restir_settings() {
+        let md = fake_report().to_markdown();
+        for needle in [
+            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light candidates)",
+            "the ReSTIR rows (except \"defaults\") use: 32 light candidates, visibility reuse on, \
+             temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
+            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light candidates, \
+             visibility reuse on, temporal reuse on with M cap 20, 1 spatial pass of 5 neighbours \
+             in 30 px.",
+        ] {
+            assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
+        }
+        let mut report = fake_report();
+        report.settings.restir = RestirDiSettings {
+            bias_correction: BiasCorrection::Talbot,
+            ..RestirDiSettings::default()
+        };
+        let md = report.to_markdown();
+        assert!(
+            md.contains("the ReSTIR rows use the default settings: 32 light candidates")
+                && !md.contains("uses the library defaults"),
+            "expected the defaults stated once in:\n{md}"
+        );
+        let other = RestirDiSettings {
+            candidates: 8,
+            bsdf_candidates: 1,
+            m_cap: 5.0,
+            spatial_passes: 2,
+            spatial_samples: 3,
+            visibility_reuse: false,
+            visibility_cache: true,
+            light_sampler: LightSamplerKind::Uniform,
+            ..RestirDiSettings::default()
+        };
+        assert_eq!(
+            describe_restir(&other),
+            "8 light and 1 BSDF candidates, visibility reuse off, temporal reuse on with M cap 5, \
+             2 spatial passes of 3 neighbours in 30 px, visibility cache on, uniform light sampler"
+        );
+        let none = RestirDiSettings {
+            spatial_passes: 0,
+            ..RestirDiSettings::default()
+        };
+        assert!(
+            describe_restir(&none).ends_with("spatial reuse off"),
+            "{}",
+            describe_restir(&none)
+        );
+    }
+
+    #[test]
+    fn pass_tables_report_medians_per_iteration() {
+        let report = fake_report();
+        let table = report.pass_table();
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[0],
+            "| lights | method | G-buffer | candidates | visibility | temporal | spatial | shading | total |"
+        );
+        // RIS and four ReSTIR rows at two light counts; the path tracers have no passes.
+        assert_eq!(lines.len(), 2 + 2 * 5, "table:\n{table}");
+        assert!(!table.contains("path, "), "path tracer rows in:\n{table}");
+        // Per-iteration scales 1, 2, 4 over runs of 10, 20, 30 iterations: the median is 2.
+        assert!(
+            lines.contains(
+                &"| 1,000 | RIS (no reuse) | 2.00 | 4.00 | 1.00 | 0.50 | 3.00 | 1.50 | 12.00 |"
+            ),
+            "table:\n{table}"
+        );
+        assert!(
+            lines.contains(&"| 1,000,000 | ReSTIR DI, pairwise, defaults | 2.00 | 12.00 | 1.00 | 0.50 | 3.00 | 1.50 | 20.00 |"),
+            "table:\n{table}"
+        );
+        let growth = report.pass_growth_table().expect("two light counts");
+        let lines: Vec<&str> = growth.lines().collect();
+        assert_eq!(
+            lines[0],
+            "| pass (ReSTIR DI, pairwise) | ms/iter @ 1,000 | ms/iter @ 1,000,000 | 1,000,000 / 1,000 |"
+        );
+        assert_eq!(lines.len(), 2 + PASSES.len() + 1, "table:\n{growth}");
+        for expected in [
+            "| G-buffer | 2.00 | 2.00 | 1.000x |",
+            "| candidates | 4.00 | 12.00 | 3.000x |",
+            "| shading | 1.50 | 1.50 | 1.000x |",
+            "| total | 12.00 | 20.00 | 1.667x |",
+        ] {
+            assert!(
+                lines.contains(&expected),
+                "expected {expected:?} in:\n{growth}"
+            );
+        }
+        // Light counts out of order: still smallest to largest.
+        let mut reversed = report.clone();
+        reversed.results.reverse();
+        assert_eq!(
+            reversed.pass_growth_table().as_deref(),
+            Some(growth.as_str())
+        );
+        // One light count: no growth.
+        let mut one = report;
+        one.results.truncate(1);
+        assert_eq!(one.pass_growth_table(), None);
+        assert!(one.to_markdown().contains("no growth per pass"));
+    }
+
+    #[test]
+    fn methods_follow_the_base_restir_settings() {
+        let d = BenchSettings::default();
+        assert!(d.restir_is_default());
+        assert_eq!(d.methods(), Method::ALL[..6].to_vec());
+        // The rows choose their bias correction: a base differing only there is the default.
+        let talbot = BenchSettings {
+            restir: RestirDiSettings {
+                bias_correction: BiasCorrection::Talbot,
+                ..RestirDiSettings::default()
+            },
+            ..BenchSettings::default()
+        };
+        assert_eq!(talbot.methods(), d.methods());
+        let base = RestirDiSettings {
+            candidates: 8,
+            ..fake_restir()
+        };
+        let s = BenchSettings {
+            restir: base.clone(),
+            ..BenchSettings::default()
+        };
+        assert_eq!(s.methods(), Method::ALL.to_vec());
+        let restir_of = |m: Method| match m.integrator(&base) {
+            IntegratorSettings::RestirDi(r) => r,
+            IntegratorSettings::Path(p) => panic!("{m}: expected ReSTIR DI, got {p:?}"),
+        };
+        assert_eq!(
+            restir_of(Method::Ris),
+            RestirDiSettings {
+                temporal: false,
+                spatial_passes: 0,
+                visibility_reuse: false,
+                ..base.clone()
+            }
+        );
+        for (m, b) in [
+            (Method::RestirNone, BiasCorrection::None),
+            (Method::RestirTalbot, BiasCorrection::Talbot),
+            (Method::RestirPairwise, BiasCorrection::Pairwise),
+        ] {
+            assert_eq!(
+                restir_of(m),
+                RestirDiSettings {
+                    bias_correction: b,
+                    ..base.clone()
+                }
+            );
+        }
+        assert_eq!(
+            restir_of(Method::RestirPairwiseDefaults),
+            RestirDiSettings::default()
+        );
+        match Method::PathPower.integrator(&base) {
+            IntegratorSettings::Path(p) => {
+                assert_eq!((p.max_depth, p.light_sampler), (1, LightSamplerKind::Power))
+            }
+            other => panic!("expected the path tracer, got {other:?}"),
         }
     }
 
@@ -1194,6 +1661,17 @@ mod tests {
                 "{bad:?} passed validation"
             );
         }
+        let bad_restir = BenchSettings {
+            restir: RestirDiSettings {
+                m_cap: 0.0,
+                ..RestirDiSettings::default()
+            },
+            ..Default::default()
+        };
+        assert!(
+            matches!(bad_restir.validate(), Err(BenchError::Restir(_))),
+            "m_cap 0 passed validation"
+        );
     }
 
     #[test]
@@ -1209,7 +1687,7 @@ mod tests {
         };
         let mut lines = 0;
         let report = run(&settings, "restir bench --lights 100", &mut |_| lines += 1).expect("run");
-        assert_eq!(lines, 1 + Method::ALL.len());
+        assert_eq!(lines, 1 + settings.methods().len());
         let lc = &report.results[0];
         assert!(lc.reference.rel_mse.is_finite() && lc.reference.rel_mse > 0.0);
         assert!(
@@ -1230,8 +1708,28 @@ mod tests {
                 m.method != Method::PathPower && m.method != Method::PathUniform
             );
         }
+        let passes = report.pass_table();
+        assert_eq!(passes.lines().count(), 2 + 4, "table:\n{passes}");
+        for m in lc.methods.iter().filter(|m| m.runs[0].restir_di.is_some()) {
+            let p = m.pass_seconds_per_iteration().expect("pass times");
+            let sum: f64 = p.passes.iter().sum();
+            assert!(
+                p.total > 0.0 && (sum - p.total).abs() <= 1e-9 * p.total,
+                "{}: expected a positive total equal to the sum {sum} of the passes, got {}",
+                m.method,
+                p.total
+            );
+            // The passes are timed inside the render, so they cannot exceed its wall clock.
+            assert!(
+                p.total <= m.seconds_per_iteration() * (1.0 + 1e-6),
+                "{}: passes {} s/iteration exceed the render's {} s/iteration",
+                m.method,
+                p.total,
+                m.seconds_per_iteration()
+            );
+        }
         let table = report.table();
-        for method in Method::ALL {
+        for method in settings.methods() {
             let row = table
                 .lines()
                 .find(|l| l.starts_with(&format!("| 100 | {} |", method.name())))

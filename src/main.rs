@@ -8,7 +8,9 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use restir::film::{self, AovSet, Image};
-use restir::integrators::{self, Budget, IntegratorSettings, PathSettings, RenderSettings};
+use restir::integrators::{
+    self, Budget, IntegratorSettings, PathSettings, RenderSettings, RestirDiSettings,
+};
 use restir::lights::LightSamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
@@ -76,36 +78,8 @@ struct RenderArgs {
     /// How lights are chosen for next-event estimation: uniform or power [default: power].
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
-    /// ReSTIR DI: initial light candidates per pixel [default: 32].
-    #[arg(long)]
-    candidates: Option<u32>,
-    /// ReSTIR DI: initial BSDF candidates per pixel [default: 0].
-    #[arg(long)]
-    bsdf_candidates: Option<u32>,
-    /// ReSTIR DI: shadow-test the initial sample (true/false) [default: true].
-    #[arg(long)]
-    visibility_reuse: Option<bool>,
-    /// ReSTIR DI: temporal reuse (true/false) [default: true].
-    #[arg(long)]
-    temporal: Option<bool>,
-    /// ReSTIR DI: cap of the history's confidence in multiples of the current [default: 20].
-    #[arg(long)]
-    m_cap: Option<f32>,
-    /// ReSTIR DI: spatial neighbours per pass [default: 5].
-    #[arg(long)]
-    spatial_samples: Option<u32>,
-    /// ReSTIR DI: spatial reuse radius in pixels [default: 30].
-    #[arg(long)]
-    radius: Option<f32>,
-    /// ReSTIR DI: spatial reuse passes [default: 1].
-    #[arg(long)]
-    spatial_passes: Option<u32>,
-    /// ReSTIR DI: MIS weights of reuse: none, talbot or pairwise [default: pairwise].
-    #[arg(long)]
-    bias_correction: Option<integrators::BiasCorrection>,
-    /// ReSTIR DI: reuse shadow-ray results of unchanged samples (approximate) [default: false].
-    #[arg(long)]
-    visibility_cache: Option<bool>,
+    #[command(flatten)]
+    restir: RestirArgs,
     /// Seed of every random number; the same seed gives the same image for any --threads.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -129,6 +103,70 @@ struct RenderArgs {
     /// Compare the result against this reference EXR and print RMSE and relMSE.
     #[arg(long = "ref")]
     reference: Option<PathBuf>,
+}
+
+/// The ReSTIR DI flags, shared by `render` and `bench`. Each is `None` (or false) when not
+/// given, so that [`RestirArgs::overlay`] keeps the base settings' value; the defaults in the
+/// help texts are those of [`RestirDiSettings::default`].
+#[derive(Args, Debug, Default, PartialEq)]
+struct RestirArgs {
+    /// ReSTIR DI: initial light candidates per pixel [default: 32].
+    #[arg(long)]
+    candidates: Option<u32>,
+    /// ReSTIR DI: initial BSDF candidates per pixel [default: 0].
+    #[arg(long)]
+    bsdf_candidates: Option<u32>,
+    /// ReSTIR DI: shadow-test the initial sample (true/false) [default: true].
+    #[arg(long)]
+    visibility_reuse: Option<bool>,
+    /// ReSTIR DI: temporal reuse (true/false) [default: true].
+    #[arg(long)]
+    temporal: Option<bool>,
+    /// ReSTIR DI: no temporal reuse (the same as --temporal false).
+    #[arg(long, conflicts_with = "temporal")]
+    no_temporal: bool,
+    /// ReSTIR DI: cap of the history's confidence in multiples of the current [default: 20].
+    #[arg(long)]
+    m_cap: Option<f32>,
+    /// ReSTIR DI: spatial neighbours per pass [default: 5].
+    #[arg(long)]
+    spatial_samples: Option<u32>,
+    /// ReSTIR DI: spatial reuse radius in pixels [default: 30].
+    #[arg(long)]
+    radius: Option<f32>,
+    /// ReSTIR DI: spatial reuse passes [default: 1].
+    #[arg(long)]
+    spatial_passes: Option<u32>,
+    /// ReSTIR DI: MIS weights of reuse: none, talbot or pairwise [default: pairwise].
+    #[arg(long)]
+    bias_correction: Option<integrators::BiasCorrection>,
+    /// ReSTIR DI: reuse shadow-ray results of unchanged samples (approximate) [default: false].
+    #[arg(long)]
+    visibility_cache: Option<bool>,
+}
+
+impl RestirArgs {
+    /// True when any ReSTIR DI flag was given.
+    fn any(&self) -> bool {
+        *self != RestirArgs::default()
+    }
+
+    /// `base` with every given flag applied.
+    fn overlay(&self, base: RestirDiSettings) -> RestirDiSettings {
+        RestirDiSettings {
+            candidates: self.candidates.unwrap_or(base.candidates),
+            bsdf_candidates: self.bsdf_candidates.unwrap_or(base.bsdf_candidates),
+            visibility_reuse: self.visibility_reuse.unwrap_or(base.visibility_reuse),
+            temporal: !self.no_temporal && self.temporal.unwrap_or(base.temporal),
+            m_cap: self.m_cap.unwrap_or(base.m_cap),
+            spatial_samples: self.spatial_samples.unwrap_or(base.spatial_samples),
+            radius: self.radius.unwrap_or(base.radius),
+            spatial_passes: self.spatial_passes.unwrap_or(base.spatial_passes),
+            bias_correction: self.bias_correction.unwrap_or(base.bias_correction),
+            visibility_cache: self.visibility_cache.unwrap_or(base.visibility_cache),
+            ..base
+        }
+    }
 }
 
 #[derive(Args)]
@@ -164,6 +202,10 @@ struct BenchArgs {
     /// Markdown results file [default: bench/results-<machine>.md].
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// The settings of the RIS and ReSTIR DI rows (each ReSTIR row chooses its own
+    /// --bias-correction).
+    #[command(flatten)]
+    restir: RestirArgs,
 }
 
 /// The command line as typed, program name shortened to `restir`, arguments with spaces quoted.
@@ -179,11 +221,15 @@ fn quoted_command_line() -> String {
     words.join(" ")
 }
 
-fn bench(args: BenchArgs) -> Result<()> {
-    use restir::bench::{self, BenchSettings, MachineInfo};
+/// The benchmark settings of `restir bench` with `args`.
+fn bench_settings(args: &BenchArgs) -> Result<restir::bench::BenchSettings> {
+    use restir::bench::BenchSettings;
+    if args.restir.bias_correction.is_some() {
+        bail!("--bias-correction does not apply to bench: the ReSTIR rows are one per bias correction (none, talbot, pairwise)");
+    }
     let d = BenchSettings::default();
     let settings = BenchSettings {
-        lights: args.lights.unwrap_or(d.lights),
+        lights: args.lights.clone().unwrap_or(d.lights),
         width: args.width.unwrap_or(d.width),
         height: args.height.unwrap_or(d.height),
         seconds: args.seconds.unwrap_or(d.seconds),
@@ -192,9 +238,16 @@ fn bench(args: BenchArgs) -> Result<()> {
         scene_seed: args.scene_seed.unwrap_or(d.scene_seed),
         threads: args.threads.unwrap_or(d.threads),
         repeat: args.repeat.unwrap_or(d.repeat),
+        restir: args.restir.overlay(d.restir),
     };
     check_size(settings.width, settings.height)?;
     settings.validate()?;
+    Ok(settings)
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    use restir::bench::{self, MachineInfo};
+    let settings = bench_settings(&args)?;
     let output = args.output.unwrap_or_else(|| {
         PathBuf::from("bench").join(format!("results-{}.md", MachineInfo::detect().slug()))
     });
@@ -207,6 +260,10 @@ fn bench(args: BenchArgs) -> Result<()> {
     std::fs::write(&output, report.to_markdown()).with_context(|| output.display().to_string())?;
     print!("{}", report.table());
     println!("\n{}", report.timing_table());
+    println!("{}", report.pass_table());
+    if let Some(g) = report.pass_growth_table() {
+        println!("{g}");
+    }
     println!("-> {}", output.display());
     Ok(())
 }
@@ -294,19 +351,7 @@ fn render(args: RenderArgs) -> Result<()> {
         .with_context(|| label.clone())?;
     let integrator = match args.integrator {
         IntegratorName::Path => {
-            let restir_flags = [
-                args.candidates.is_some(),
-                args.bsdf_candidates.is_some(),
-                args.visibility_reuse.is_some(),
-                args.temporal.is_some(),
-                args.m_cap.is_some(),
-                args.spatial_samples.is_some(),
-                args.radius.is_some(),
-                args.spatial_passes.is_some(),
-                args.bias_correction.is_some(),
-                args.visibility_cache.is_some(),
-            ];
-            if restir_flags.into_iter().any(|f| f) {
+            if args.restir.any() {
                 bail!("ReSTIR options need --integrator restir-di");
             }
             let reservoir_aovs = args.aov.unwrap_or_default().needing_reservoirs();
@@ -324,21 +369,11 @@ fn render(args: RenderArgs) -> Result<()> {
             if args.max_depth.is_some() {
                 bail!("--max-depth applies to the path tracer; ReSTIR DI is direct lighting only");
             }
-            let d = integrators::RestirDiSettings::default();
-            let r = integrators::RestirDiSettings {
-                candidates: args.candidates.unwrap_or(d.candidates),
-                bsdf_candidates: args.bsdf_candidates.unwrap_or(d.bsdf_candidates),
+            let d = RestirDiSettings::default();
+            let r = args.restir.overlay(RestirDiSettings {
                 light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
-                visibility_reuse: args.visibility_reuse.unwrap_or(d.visibility_reuse),
-                temporal: args.temporal.unwrap_or(d.temporal),
-                m_cap: args.m_cap.unwrap_or(d.m_cap),
-                spatial_samples: args.spatial_samples.unwrap_or(d.spatial_samples),
-                radius: args.radius.unwrap_or(d.radius),
-                spatial_passes: args.spatial_passes.unwrap_or(d.spatial_passes),
-                bias_correction: args.bias_correction.unwrap_or(d.bias_correction),
-                visibility_cache: args.visibility_cache.unwrap_or(d.visibility_cache),
                 ..d
-            };
+            });
             r.validate()?;
             IntegratorSettings::RestirDi(r)
         }
