@@ -324,6 +324,10 @@ pub const PASSES: [(&str, fn(&RestirDiPassSeconds) -> f64); 6] = [
     ("shading", |p| p.shading),
 ];
 
+/// Shortest time per iteration (at the smallest light count) a growth ratio of
+/// [`BenchReport::pass_growth_table`] is computed from: 0.005 ms, the resolution of the table.
+pub const PASS_RATIO_MIN_SECONDS: f64 = 5e-6;
+
 /// Seconds per iteration of each ReSTIR DI pass, medians over the repeats.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PassTimes {
@@ -1009,7 +1013,8 @@ impl BenchReport {
     /// Growth of each pass's time per iteration of [`Method::RestirPairwise`] from the smallest
     /// to the largest light count: ms per iteration at both and their ratio, one row per pass
     /// and one for the total. `None` when fewer than two different light counts have that
-    /// method's pass times.
+    /// method's pass times. A ratio is `n/a` where the smaller count's time is below
+    /// [`PASS_RATIO_MIN_SECONDS`] (a pass that is off or takes no measurable time).
     pub fn pass_growth_table(&self) -> Option<String> {
         let method = Method::RestirPairwise;
         let timed: Vec<(usize, PassTimes)> = self
@@ -1035,7 +1040,7 @@ impl BenchReport {
             .map(|(i, (name, _))| (*name, small.1.passes[i], large.1.passes[i]))
             .chain(std::iter::once(("total", small.1.total, large.1.total)));
         for (name, a, b) in rows {
-            let ratio = (a > 0.0).then(|| b / a);
+            let ratio = (a >= PASS_RATIO_MIN_SECONDS).then(|| b / a);
             let _ = writeln!(
                 t,
                 "| {name} | {:.2} | {:.2} | {} |",
@@ -1558,6 +1563,20 @@ mod tests {
         assert_eq!(
             reversed.pass_growth_table().as_deref(),
             Some(growth.as_str())
+        );
+        // A pass that takes no time (temporal reuse off) has no ratio.
+        let mut untimed = report.clone();
+        for m in untimed.results.iter_mut().flat_map(|lc| &mut lc.methods) {
+            for r in &mut m.runs {
+                if let Some(stats) = &mut r.restir_di {
+                    stats.pass_seconds.temporal = 1e-9;
+                }
+            }
+        }
+        let growth = untimed.pass_growth_table().expect("two light counts");
+        assert!(
+            growth.contains("| temporal | 0.00 | 0.00 | n/a |"),
+            "expected no ratio for an untimed pass in:\n{growth}"
         );
         // One light count: no growth.
         let mut one = report;

@@ -498,3 +498,175 @@ fn main() -> ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    fn parse(args: &[&str]) -> Result<Command, clap::Error> {
+        Cli::try_parse_from(args).map(|c| c.command)
+    }
+
+    fn bench_of(args: &[&str]) -> Result<restir::bench::BenchSettings> {
+        match parse(args)? {
+            Command::Bench(a) => bench_settings(&a),
+            _ => bail!("not a bench command"),
+        }
+    }
+
+    #[test]
+    fn bench_takes_the_restir_flags() {
+        let s = bench_of(&["restir", "bench", "--no-temporal", "--radius", "8"]).expect("parse");
+        assert_eq!(
+            s.restir,
+            RestirDiSettings {
+                temporal: false,
+                radius: 8.0,
+                ..RestirDiSettings::default()
+            }
+        );
+        let d = bench_of(&["restir", "bench"]).expect("parse");
+        assert_eq!(d, restir::bench::BenchSettings::default());
+        let same =
+            bench_of(&["restir", "bench", "--temporal", "false", "--radius", "8"]).expect("parse");
+        assert_eq!(
+            same.restir, s.restir,
+            "--temporal false and --no-temporal differ"
+        );
+        let many = bench_of(&[
+            "restir",
+            "bench",
+            "--candidates",
+            "8",
+            "--bsdf-candidates",
+            "1",
+            "--visibility-reuse",
+            "false",
+            "--m-cap",
+            "5",
+            "--spatial-samples",
+            "3",
+            "--spatial-passes",
+            "2",
+            "--visibility-cache",
+            "true",
+        ])
+        .expect("parse");
+        assert_eq!(
+            many.restir,
+            RestirDiSettings {
+                candidates: 8,
+                bsdf_candidates: 1,
+                visibility_reuse: false,
+                m_cap: 5.0,
+                spatial_samples: 3,
+                spatial_passes: 2,
+                visibility_cache: true,
+                ..RestirDiSettings::default()
+            }
+        );
+    }
+
+    #[test]
+    fn bench_rejects_bias_correction_and_bad_settings() {
+        let e = bench_of(&["restir", "bench", "--bias-correction", "talbot"])
+            .expect_err("--bias-correction accepted");
+        assert!(
+            e.to_string().contains("--bias-correction"),
+            "expected the error to name the flag, got: {e}"
+        );
+        let e = bench_of(&["restir", "bench", "--m-cap", "0"]).expect_err("--m-cap 0 accepted");
+        assert!(e.to_string().contains("m_cap"), "got: {e}");
+    }
+
+    #[test]
+    fn temporal_and_no_temporal_conflict() {
+        for sub in ["render", "bench"] {
+            let e = parse(&["restir", sub, "--temporal", "true", "--no-temporal"])
+                .err()
+                .unwrap_or_else(|| panic!("{sub}: --temporal true --no-temporal accepted"));
+            assert_eq!(
+                e.kind(),
+                clap::error::ErrorKind::ArgumentConflict,
+                "{sub}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn render_restir_flags_need_restir_di() {
+        let Command::Render(a) =
+            parse(&["restir", "render", "--no-temporal", "-o", "unused.exr"]).expect("parse")
+        else {
+            panic!("expected render");
+        };
+        assert!(a.restir.any(), "--no-temporal not seen as a ReSTIR flag");
+        let e = render(a).expect_err("--no-temporal with the path tracer accepted");
+        assert!(
+            e.to_string().contains("need --integrator restir-di"),
+            "got: {e}"
+        );
+        let Command::Render(a) = parse(&["restir", "render"]).expect("parse") else {
+            panic!("expected render");
+        };
+        assert!(!a.restir.any(), "no ReSTIR flag given, but any() is true");
+        let Command::Render(a) = parse(&[
+            "restir",
+            "render",
+            "--integrator",
+            "restir-di",
+            "--light-sampler",
+            "uniform",
+            "--no-temporal",
+        ])
+        .expect("parse") else {
+            panic!("expected render");
+        };
+        let base = RestirDiSettings {
+            light_sampler: LightSamplerKind::Uniform,
+            ..RestirDiSettings::default()
+        };
+        assert_eq!(
+            a.restir.overlay(base.clone()),
+            RestirDiSettings {
+                temporal: false,
+                ..base
+            }
+        );
+    }
+
+    #[test]
+    fn help_defaults_are_the_library_defaults() {
+        let d = RestirDiSettings::default();
+        let cli = Cli::command();
+        for sub in ["render", "bench"] {
+            let cmd = cli
+                .find_subcommand(sub)
+                .unwrap_or_else(|| panic!("no {sub} subcommand"));
+            for (id, default) in [
+                ("candidates", d.candidates.to_string()),
+                ("bsdf_candidates", d.bsdf_candidates.to_string()),
+                ("visibility_reuse", d.visibility_reuse.to_string()),
+                ("temporal", d.temporal.to_string()),
+                ("m_cap", d.m_cap.to_string()),
+                ("spatial_samples", d.spatial_samples.to_string()),
+                ("radius", d.radius.to_string()),
+                ("spatial_passes", d.spatial_passes.to_string()),
+                ("bias_correction", d.bias_correction.to_string()),
+                ("visibility_cache", d.visibility_cache.to_string()),
+            ] {
+                let help = cmd
+                    .get_arguments()
+                    .find(|a| a.get_id() == id)
+                    .and_then(|a| a.get_help())
+                    .map(|h| h.to_string())
+                    .unwrap_or_default();
+                assert!(
+                    help.contains(&format!("[default: {default}]")),
+                    "{sub} --{id}: expected [default: {default}] in the help {help:?}"
+                );
+            }
+        }
+    }
+}

@@ -107,6 +107,19 @@ fn missing_file_and_absurd_sizes_are_errors() {
 }
 
 #[test]
+fn restir_flags_without_restir_di_are_one_error_line() {
+    let dir = out_dir("restir_flags");
+    let out = dir.join("x.exr");
+    let out_str = out.display().to_string();
+    let _ = std::fs::remove_file(&out);
+    let r = restir(&["render", "-o", &out_str, "--no-temporal"]);
+    assert_one_line_error(&r, &["ReSTIR options need --integrator restir-di"]);
+    assert!(!out.exists(), "{} written despite the error", out.display());
+    let r = restir(&["bench", "--bias-correction", "talbot", "-o", &out_str]);
+    assert_one_line_error(&r, &["--bias-correction"]);
+}
+
+#[test]
 fn default_scene_renders_exr_png_and_summary() {
     let dir = out_dir("default_scene");
     let exr = dir.join("default.exr");
