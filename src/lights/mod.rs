@@ -67,6 +67,46 @@ pub struct LightPointSample {
     pub is_delta: bool,
 }
 
+/// The emission of one triangle light point: its radiance and whether the back face emits too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleEmission {
+    /// Emitted radiance of the front face (the material's emission at the point's uvs).
+    pub le: Vec3,
+    /// True when the material is double-sided, so that the back face emits `le` as well.
+    pub double_sided: bool,
+}
+
+impl TriangleEmission {
+    /// Radiance `L_e(x → toward)` of a point with front normal `n`: `le` from the front face,
+    /// from the back only when double-sided.
+    #[inline]
+    pub fn toward(&self, n: Vec3, toward: Vec3) -> Vec3 {
+        if self.double_sided || n.dot(toward) > 0.0 {
+            self.le
+        } else {
+            Vec3::ZERO
+        }
+    }
+}
+
+/// [`LightSet::li`] for a triangle light point whose emission is already known (for example
+/// stored beside a presampled point): the same value, without a look-up in the light set.
+#[inline]
+pub fn li_triangle(point: &LightPoint, emission: &TriangleEmission, q: Vec3) -> Option<LightLi> {
+    let to_light = point.p - q;
+    let dist2 = to_light.length_squared();
+    if !(dist2 > 0.0 && dist2.is_finite()) {
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let wi = to_light / dist;
+    if point.n.dot(wi) == 0.0 {
+        return None;
+    }
+    let li = emission.toward(point.n, -wi);
+    (li.max_element() > 0.0).then_some(LightLi { wi, dist, li })
+}
+
 /// Light arriving at a receiver `q` from a [`LightPoint`] (no visibility).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LightLi {
@@ -374,18 +414,21 @@ impl LightSet {
     /// the front face only unless the material is double-sided. Zero for punctual lights (a
     /// delta light has no radiance; see [`Self::li`]) and for indices out of range.
     pub fn radiance(&self, scene: &Scene, point: &LightPoint, toward: Vec3) -> Vec3 {
-        let Some(tri) = self.triangle(point.light) else {
-            return Vec3::ZERO;
-        };
-        let Some(material) = scene.materials.get(tri.material as usize) else {
-            return Vec3::ZERO;
-        };
-        let front = tri.n.dot(toward) > 0.0;
-        if !material.double_sided && !front {
-            return Vec3::ZERO;
-        }
+        self.emission(scene, point)
+            .map_or(Vec3::ZERO, |e| e.toward(point.n, toward))
+    }
+
+    /// The emission of the triangle light point `point` before the choice of a side (see
+    /// [`TriangleEmission::toward`]); `None` for punctual lights and indices out of range.
+    /// [`Self::radiance`] is this followed by `toward`, so both always agree.
+    pub fn emission(&self, scene: &Scene, point: &LightPoint) -> Option<TriangleEmission> {
+        let tri = self.triangle(point.light)?;
+        let material = scene.materials.get(tri.material as usize)?;
         let uv = tri.uv_at(point.bary);
-        material.emission(&scene.textures, &[uv, uv])
+        Some(TriangleEmission {
+            le: material.emission(&scene.textures, &[uv, uv]),
+            double_sided: material.double_sided,
+        })
     }
 
     /// Light arriving at the receiver `q` from `point` (unshadowed): for triangles the radiance
@@ -394,21 +437,10 @@ impl LightSet {
     /// lies in its plane) or nothing arrives (back of a one-sided emitter, outside a spot cone,
     /// beyond a range).
     pub fn li(&self, scene: &Scene, point: &LightPoint, q: Vec3) -> Option<LightLi> {
-        let (wi, dist, li) = if self.triangle(point.light).is_some() {
-            let to_light = point.p - q;
-            let dist2 = to_light.length_squared();
-            if !(dist2 > 0.0 && dist2.is_finite()) {
-                return None;
-            }
-            let dist = dist2.sqrt();
-            let wi = to_light / dist;
-            if point.n.dot(wi) == 0.0 {
-                return None;
-            }
-            (wi, dist, self.radiance(scene, point, -wi))
-        } else {
-            punctual::incident(self.punctual(point.light)?, q)?
-        };
+        if self.triangle(point.light).is_some() {
+            return li_triangle(point, &self.emission(scene, point)?, q);
+        }
+        let (wi, dist, li) = punctual::incident(self.punctual(point.light)?, q)?;
         (li.max_element() > 0.0).then_some(LightLi { wi, dist, li })
     }
 

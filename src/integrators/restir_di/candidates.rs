@@ -1,6 +1,7 @@
 //! Stage 2, initial candidates (Bitterli 2020, Alg. 3; RIS eq. (1) of RESTIR.md): `candidates`
-//! light samples from the light sampler (O(1) alias table, independent of the light count) and
-//! [`LightSet::sample_point`](crate::lights::LightSet::sample_point), optionally
+//! light samples from the light sampler (O(1) alias table) and
+//! [`LightSet::sample_point`](crate::lights::LightSet::sample_point), by default through the
+//! iteration's presampled light tiles ([`super::light_tiles`]), optionally
 //! `bsdf_candidates` BSDF-sampled directions that hit an emitter, streamed through one reservoir.
 //!
 //! Source densities are in the mixed area/counting measure of [`super::domain`]:
@@ -24,12 +25,16 @@ use crate::sampling::Rng;
 use crate::world::{offset_origin, World};
 
 use super::domain::Domain;
+use super::light_tiles::{choose_run_start, presample, run_entry, PresampledLight};
 use super::PixelReservoir;
 
 /// The initial reservoir of one domain; returns it and the rays traced (BSDF candidates).
+/// Light candidates are uniform picks from `tile` when given (see [`super::light_tiles`]),
+/// otherwise direct draws from `sampler`: both have the density `pmf · pdf_area`.
 pub(crate) fn initial_reservoir(
     world: &World,
     sampler: &dyn LightSampler,
+    tile: Option<&[PresampledLight]>,
     domain: &Domain,
     light_candidates: u32,
     bsdf_candidates: u32,
@@ -42,24 +47,28 @@ pub(crate) fn initial_reservoir(
     let r = &mut out.reservoir;
     let mut target_y = 0.0f32;
     let mut rays = 0u64;
-    for _ in 0..light_candidates {
-        let u_light = rng.next_f32();
-        let u_point = rng.next_vec2();
+    let run = tile.map(|t| (t, choose_run_start(t, rng)));
+    for i in 0..light_candidates {
+        let entry = match run {
+            Some((tile, start)) => *run_entry(tile, start, i as usize),
+            None => {
+                let u_light = rng.next_f32();
+                presample(world, sampler, u_light, rng.next_vec2())
+            }
+        };
         let u_select = rng.next_f32();
-        let Some(chosen) = sampler.sample(u_light) else {
+        let Some(point) = entry.point else {
             r.m += 1.0;
             continue;
         };
-        let Some(s) = lights.sample_point(chosen.light, u_point) else {
-            r.m += 1.0;
-            continue;
+        let contribution = match &entry.emission {
+            Some(emission) => domain.contribution_triangle(&point, emission),
+            None => domain.contribution(world, &point),
         };
-        // p_src in the point's own measure: pmf · pdf_area (area) or pmf · 1 (mass).
-        let p_light = chosen.pmf * s.pdf_area;
-        let (p_hat, p_bsdf) = match domain.contribution(world, &s.point) {
+        let (p_hat, p_bsdf) = match contribution {
             Some(c) => {
                 let p_bsdf = if bsdf_candidates > 0 {
-                    domain.pdf_bsdf_area(world, &s.point, &c)
+                    domain.pdf_bsdf_area(world, &point, &c)
                 } else {
                     0.0
                 };
@@ -67,8 +76,9 @@ pub(crate) fn initial_reservoir(
             }
             None => (0.0, 0.0),
         };
-        let w = p_hat / (m_l * p_light + m_b * p_bsdf);
-        if r.update(s.point, w, u_select) {
+        // p_src in the point's own measure: pmf · pdf_area (area) or pmf · 1 (mass).
+        let w = p_hat / (m_l * entry.p_src + m_b * p_bsdf);
+        if r.update(point, w, u_select) {
             target_y = p_hat;
         }
     }

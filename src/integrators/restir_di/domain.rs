@@ -14,7 +14,7 @@
 
 use glam::{Vec2, Vec3};
 
-use crate::lights::{luminance, LightPoint};
+use crate::lights::{li_triangle, luminance, LightLi, LightPoint, TriangleEmission};
 use crate::materials::Bsdf;
 use crate::world::World;
 
@@ -67,13 +67,36 @@ impl Domain {
     /// geometric horizon, as the path tracer's NEE; back of a one-sided emitter; outside a cone).
     pub fn contribution(&self, world: &World, y: &LightPoint) -> Option<Contribution> {
         let li = world.lights.li(&world.scene, y, self.p)?;
+        self.contribution_from(y, &li, world.lights.is_delta(y.light))
+    }
+
+    /// [`Self::contribution`] of a triangle light point whose emission is known (a presampled
+    /// light, see `light_tiles`): the same value without looking the light up.
+    #[inline]
+    pub fn contribution_triangle(
+        &self,
+        y: &LightPoint,
+        emission: &TriangleEmission,
+    ) -> Option<Contribution> {
+        let li = li_triangle(y, emission, self.p)?;
+        self.contribution_from(y, &li, false)
+    }
+
+    /// The integrand from the light arriving from `y` (`is_delta` for punctual lights).
+    #[inline]
+    fn contribution_from(
+        &self,
+        y: &LightPoint,
+        li: &LightLi,
+        is_delta: bool,
+    ) -> Option<Contribution> {
         if li.wi.dot(self.ng) <= 0.0 || li.wi.is_nan() {
             return None;
         }
         let bsdf = &self.bsdf;
         let cos_q = li.wi.dot(self.ns).abs();
         let mut f = bsdf.eval(self.wo, li.wi) * li.li * cos_q;
-        if !world.lights.is_delta(y.light) {
+        if !is_delta {
             // Area measure: the geometry term's cos θ_x / d².
             f *= y.n.dot(li.wi).abs() / (li.dist * li.dist);
         }

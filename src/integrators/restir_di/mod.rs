@@ -3,8 +3,10 @@
 //!
 //! One iteration ("frame") at a fixed or moving camera runs, each stage in its own file:
 //! 1. [`gbuffer`]: one jittered primary hit per pixel; emission seen by the camera;
-//! 2. `candidates`: `candidates` light samples (and optionally `bsdf_candidates`) per pixel,
-//!    RIS with the unshadowed target p̂ = luminance(f_s · L_e · G);
+//! 2. `light_tiles` and `candidates`: `candidates` light samples (and optionally
+//!    `bsdf_candidates`) per pixel, RIS with the unshadowed target p̂ = luminance(f_s · L_e · G);
+//!    light candidates come from presampled tiles of light points (`light_tiles`) unless
+//!    `light_tiles` is off;
 //! 3. `visibility`: when enabled, `W = 0` for an occluded selected sample;
 //! 4. [`temporal`]: the previous iteration's final reservoir at the reprojected pixel;
 //! 5. `spatial`: `spatial_passes` ping-pong passes over `spatial_samples` neighbours;
@@ -38,6 +40,7 @@ pub mod temporal;
 
 mod candidates;
 mod domain;
+mod light_tiles;
 mod mis;
 mod shade;
 mod spatial;
@@ -64,6 +67,7 @@ use crate::world::World;
 use super::render::{Iterate, RenderSettings};
 use domain::Domain;
 use gbuffer::GBufferTexel;
+use light_tiles::LightTiles;
 use mis::{combine, ReuseInput};
 use visibility::{CacheEntry, CachePolicy, VisibilityCounters};
 
@@ -140,6 +144,11 @@ pub struct RestirDiSettings {
     pub bsdf_candidates: u32,
     /// How light candidates choose a light. Default power-proportional.
     pub light_sampler: LightSamplerKind,
+    /// Draw light candidates from tiles of light points presampled once per iteration
+    /// (Wyman & Panteleev 2021), which makes the candidate pass's cost independent of the light
+    /// count; otherwise each candidate is drawn from the whole light set. Both are unbiased.
+    /// Default true.
+    pub light_tiles: bool,
     /// Shadow-test each initial reservoir's sample and zero W when occluded. Default true.
     pub visibility_reuse: bool,
     /// Reuse the previous iteration's reservoir. Default true.
@@ -174,6 +183,7 @@ impl Default for RestirDiSettings {
             candidates: 32,
             bsdf_candidates: 0,
             light_sampler: LightSamplerKind::Power,
+            light_tiles: true,
             visibility_reuse: true,
             temporal: true,
             m_cap: 20.0,
@@ -349,6 +359,7 @@ pub struct RestirDi<'w> {
     scratch: Vec<PixelReservoir>,
     prev_reservoirs: Vec<PixelReservoir>,
     cache: Vec<CacheEntry>,
+    tiles: LightTiles,
     prev_camera: Option<Camera>,
     stats: AtomicStats,
     pass_seconds: RestirDiPassSeconds,
@@ -377,6 +388,7 @@ impl<'w> RestirDi<'w> {
             scratch: Vec::new(),
             prev_reservoirs: Vec::new(),
             cache: Vec::new(),
+            tiles: LightTiles::default(),
             prev_camera: None,
             stats: AtomicStats::default(),
             pass_seconds: RestirDiPassSeconds::default(),
@@ -443,6 +455,12 @@ impl<'w> RestirDi<'w> {
         let (world, settings, sampler, stats) =
             (self.world, &self.settings, &*self.sampler, &self.stats);
         let width = self.width as usize;
+        let use_tiles = settings.light_tiles && settings.candidates > 0;
+        if use_tiles {
+            let count = LightTiles::tile_count(self.reservoirs.len());
+            self.tiles.build(world, sampler, count, seed, iteration);
+        }
+        let tiles = use_tiles.then_some(&self.tiles);
         let domains = &self.domains;
         self.reservoirs
             .par_chunks_mut(width)
@@ -457,9 +475,11 @@ impl<'w> RestirDi<'w> {
                     };
                     let mut rng =
                         Rng::for_key(seed, &[pixel as u64, iteration as u64, STAGE_CANDIDATES]);
+                    let tile = tiles.map(|t| t.choose_tile(&mut rng));
                     let (r, rays) = candidates::initial_reservoir(
                         world,
                         sampler,
+                        tile,
                         domain,
                         settings.candidates,
                         settings.bsdf_candidates,

@@ -223,6 +223,14 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings)> {
             ));
         }
     }
+    // Light candidates drawn directly from the light set instead of the presampled tiles.
+    out.push((
+        "pairwise, visibility reuse true, no light tiles".to_string(),
+        RestirDiSettings {
+            light_tiles: false,
+            ..RestirDiSettings::default()
+        },
+    ));
     out
 }
 
