@@ -313,9 +313,12 @@ impl Run {
     }
 }
 
+/// Reads one pass's accumulated seconds.
+pub type PassSecondsOf = fn(&RestirDiPassSeconds) -> f64;
+
 /// The ReSTIR DI passes of the per-pass timing table, in frame order: the column name and the
 /// pass's accumulated seconds.
-pub const PASSES: [(&str, fn(&RestirDiPassSeconds) -> f64); 6] = [
+pub const PASSES: [(&str, PassSecondsOf); 6] = [
     ("G-buffer", |p| p.gbuffer),
     ("candidates", |p| p.initial_candidates),
     ("visibility", |p| p.visibility),
