@@ -80,6 +80,7 @@ pub(crate) fn initial_reservoir(
         let w = p_hat / (m_l * entry.p_src + m_b * p_bsdf);
         if r.update(point, w, u_select) {
             target_y = p_hat;
+            out.emission = entry.emission;
         }
     }
     if bsdf_candidates > 0 {
@@ -92,7 +93,8 @@ pub(crate) fn initial_reservoir(
                 r.m += 1.0;
                 continue;
             };
-            let Some(c) = domain.contribution(world, &point) else {
+            let emission = lights.emission(&world.scene, &point);
+            let Some(c) = domain.contribution_of(world, &point, emission.as_ref()) else {
                 r.m += 1.0;
                 continue;
             };
@@ -102,6 +104,7 @@ pub(crate) fn initial_reservoir(
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);
             if r.update(point, w, u_select) {
                 target_y = p_hat;
+                out.emission = emission;
             }
         }
     }

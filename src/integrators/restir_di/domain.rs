@@ -70,6 +70,20 @@ impl Domain {
         self.contribution_from(y, &li, world.lights.is_delta(y.light))
     }
 
+    /// [`Self::contribution`], through the point's emission when it is known.
+    #[inline]
+    pub fn contribution_of(
+        &self,
+        world: &World,
+        y: &LightPoint,
+        emission: Option<&TriangleEmission>,
+    ) -> Option<Contribution> {
+        match emission {
+            Some(e) => self.contribution_triangle(y, e),
+            None => self.contribution(world, y),
+        }
+    }
+
     /// [`Self::contribution`] of a triangle light point whose emission is known (a presampled
     /// light, see `light_tiles`): the same value without looking the light up.
     #[inline]

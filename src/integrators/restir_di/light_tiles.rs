@@ -34,9 +34,9 @@ pub(crate) const TILE_SIZE: usize = 1024;
 /// Most tiles per iteration (that of the paper, for 1920 × 1080).
 pub(crate) const MAX_TILES: usize = 128;
 
-/// Pixels per tile below [`MAX_TILES`]: about two presampled points per pixel, so that the
+/// Pixels per tile below [`MAX_TILES`]: about one presampled point per pixel, so that the
 /// presampling stays a small share of the candidate pass.
-const PIXELS_PER_TILE: usize = 512;
+const PIXELS_PER_TILE: usize = 1024;
 
 /// Random-stream tag of the presampling (beside the tile and iteration).
 const STAGE_TILES: u64 = 4;

@@ -73,7 +73,8 @@ impl Targets<'_, '_> {
 
     fn evaluate(&mut self, j: usize, i: usize, y: &LightPoint) -> f32 {
         let domain = self.inputs[j].domain;
-        let Some(c) = domain.contribution(self.world, y) else {
+        let emission = self.inputs[i].reservoir.emission.as_ref();
+        let Some(c) = domain.contribution_of(self.world, y, emission) else {
             return 0.0;
         };
         let p_hat = super::domain::target_of(c.f);
@@ -168,6 +169,7 @@ pub(crate) fn combine(
     // it is the canonical input's own (already tested) sample.
     out.visible =
         out.reservoir.w > 0.0 && (filtered || (selected == Some(0) && inputs[0].reservoir.visible));
+    out.emission = selected.and_then(|i| inputs[i].reservoir.emission);
     (out, t.counters)
 }
 

@@ -58,7 +58,7 @@ use glam::{UVec2, Vec3};
 use rayon::prelude::*;
 
 use crate::film::{Film, FilmSample};
-use crate::lights::{LightPoint, LightSampler, LightSamplerKind};
+use crate::lights::{LightPoint, LightSampler, LightSamplerKind, TriangleEmission};
 use crate::sampling::reservoir::Reservoir;
 use crate::sampling::Rng;
 use crate::scene::Camera;
@@ -250,12 +250,27 @@ pub struct PixelReservoir {
     pub reservoir: Reservoir<LightPoint>,
     /// True when the sample has been found unoccluded from this pixel's shading point.
     pub visible: bool,
+    /// The sample's emission when it is a triangle light point (carried with the sample so
+    /// that evaluating the target at any domain needs no look-up in the light set).
+    pub emission: Option<TriangleEmission>,
 }
 
 impl PixelReservoir {
     /// The selected light point.
     pub fn sample(&self) -> Option<LightPoint> {
         self.reservoir.y
+    }
+
+    /// The unshadowed integrand of the sample at `domain` (`None` without a sample or where it
+    /// is zero).
+    pub(crate) fn contribution_at(
+        &self,
+        world: &World,
+        domain: &Domain,
+    ) -> Option<(LightPoint, domain::Contribution)> {
+        let y = self.reservoir.y?;
+        let c = domain.contribution_of(world, &y, self.emission.as_ref())?;
+        Some((y, c))
     }
 }
 
@@ -509,11 +524,9 @@ impl<'w> RestirDi<'w> {
                     let Some(domain) = &domains[pixel] else {
                         continue;
                     };
-                    let contribution = r.sample().and_then(|y| {
-                        (r.reservoir.w > 0.0)
-                            .then(|| domain.contribution(world, &y).map(|c| (y, c)))
-                            .flatten()
-                    });
+                    let contribution = (r.reservoir.w > 0.0)
+                        .then(|| r.contribution_at(world, domain))
+                        .flatten();
                     match contribution {
                         Some((y, c))
                             if visibility::visible_at_pixel(

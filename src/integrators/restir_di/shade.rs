@@ -23,13 +23,13 @@ pub(crate) fn shade(
     counters: &mut VisibilityCounters,
 ) -> Vec3 {
     let mut l = texel.emission;
-    let (Some(domain), Some(y)) = (domain, r.reservoir.y) else {
+    let Some(domain) = domain else {
         return l;
     };
     if r.reservoir.w <= 0.0 || r.reservoir.w.is_nan() {
         return l;
     }
-    let Some(c) = domain.contribution(world, &y) else {
+    let Some((y, c)) = r.contribution_at(world, domain) else {
         return l;
     };
     let visible =
