@@ -1210,6 +1210,9 @@ pub fn describe_restir(r: &RestirDiSettings) -> String {
     if r.visibility_cache {
         parts.push("visibility cache on".to_string());
     }
+    if !r.light_tiles {
+        parts.push("light candidates drawn directly (no presampled light tiles)".to_string());
+    }
     if r.light_sampler != RestirDiSettings::default().light_sampler {
         parts.push(format!("{} light sampler", r.light_sampler));
     }

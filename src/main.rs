@@ -143,6 +143,10 @@ struct RestirArgs {
     /// ReSTIR DI: reuse shadow-ray results of unchanged samples (approximate) [default: false].
     #[arg(long)]
     visibility_cache: Option<bool>,
+    /// ReSTIR DI: draw light candidates from tiles of light points presampled each iteration
+    /// (true/false) [default: true].
+    #[arg(long)]
+    light_tiles: Option<bool>,
 }
 
 impl RestirArgs {
@@ -164,6 +168,7 @@ impl RestirArgs {
             spatial_passes: self.spatial_passes.unwrap_or(base.spatial_passes),
             bias_correction: self.bias_correction.unwrap_or(base.bias_correction),
             visibility_cache: self.visibility_cache.unwrap_or(base.visibility_cache),
+            light_tiles: self.light_tiles.unwrap_or(base.light_tiles),
             ..base
         }
     }
