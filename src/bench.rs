@@ -1476,10 +1476,10 @@ mod tests {
         let md = fake_report().to_markdown();
         for needle in [
             "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light candidates)",
-            "the ReSTIR rows (except \"defaults\") use: 32 light candidates, visibility reuse on, \
+            "the ReSTIR rows (except \"defaults\") use: 32 light candidates, visibility reuse off, \
              temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
             "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light candidates, \
-             visibility reuse on, temporal reuse on with M cap 20, 1 spatial pass of 5 neighbours \
+             visibility reuse off, temporal reuse on with M cap 20, 1 spatial pass of 5 neighbours \
              in 30 px.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");

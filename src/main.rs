@@ -116,7 +116,7 @@ struct RestirArgs {
     /// ReSTIR DI: initial BSDF candidates per pixel [default: 0].
     #[arg(long)]
     bsdf_candidates: Option<u32>,
-    /// ReSTIR DI: shadow-test the initial sample (true/false) [default: true].
+    /// ReSTIR DI: shadow-test the initial sample (true/false) [default: false].
     #[arg(long)]
     visibility_reuse: Option<bool>,
     /// ReSTIR DI: temporal reuse (true/false) [default: true].

@@ -186,6 +186,10 @@ impl Bsdf {
         // KHR_materials_specular fresnel_mix; with specular = 0 this is base_color / π exactly.
         let dielectric =
             self.diffuse * (1.0 - self.specular * fr.max_element()) + fr * (self.specular * s);
+        if self.metallic == 0.0 {
+            // The blend below with metallic = 0, exactly.
+            return dielectric;
+        }
         let metal = fresnel_schlick(self.base_color, v_dot_h) * s;
         dielectric * (1.0 - self.metallic) + metal * self.metallic
     }
@@ -242,6 +246,17 @@ impl Bsdf {
     /// The BSDF value f(ωo, ωi) (no cosine factor).
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         self.eval_local(self.frame.to_local(wo), self.frame.to_local(wi))
+    }
+
+    /// A world-space direction in the BSDF's local frame (z along the shading normal).
+    pub fn to_local(&self, v: Vec3) -> Vec3 {
+        self.frame.to_local(v)
+    }
+
+    /// [`Bsdf::eval`] for an ωo given in the local frame (`wo_local = self.to_local(wo)`): the
+    /// same value, cheaper when one ωo meets many ωi (resampling light candidates).
+    pub fn eval_with_local_wo(&self, wo_local: Vec3, wi: Vec3) -> Vec3 {
+        self.eval_local(wo_local, self.frame.to_local(wi))
     }
 
     /// Solid-angle density with which [`Bsdf::sample`] returns `wi` for `wo`.
@@ -346,6 +361,27 @@ mod tests {
                         "specular 0, metallic 0: expected exactly {want}, got {got}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn eval_with_a_local_wo_is_eval_exactly() {
+        let mut rng = Rng::new(9, 0);
+        for &(r, m, s, _) in &CASES {
+            let bsdf = Bsdf::new(&params(0.7, m, r, s), normal());
+            for _ in 0..500 {
+                let wo = dir(1.6 * rng.next_f32(), std::f32::consts::TAU * rng.next_f32());
+                let wi = dir(1.6 * rng.next_f32(), std::f32::consts::TAU * rng.next_f32());
+                let (a, b) = (
+                    bsdf.eval(wo, wi),
+                    bsdf.eval_with_local_wo(bsdf.to_local(wo), wi),
+                );
+                assert_eq!(
+                    a.to_array().map(f32::to_bits),
+                    b.to_array().map(f32::to_bits),
+                    "eval {a} but eval_with_local_wo {b} (roughness {r}, metallic {m})"
+                );
             }
         }
     }

@@ -32,6 +32,8 @@ pub(crate) struct Domain {
     pub ns: Vec3,
     /// Unit direction toward the viewer.
     pub wo: Vec3,
+    /// `wo` in the BSDF's local frame (computed once; every target evaluation needs it).
+    pub wo_local: Vec3,
     /// The BSDF of the resolved material at the hit, around `ns`.
     pub bsdf: Bsdf,
 }
@@ -54,12 +56,14 @@ impl Domain {
             return None;
         }
         let material = world.scene.materials.get(t.material as usize)?;
+        let bsdf = Bsdf::new(&material.resolve(&world.scene.textures, &t.uvs), t.ns);
         Some(Domain {
             p: t.p,
             ng: t.ng,
             ns: t.ns,
             wo: t.wo,
-            bsdf: Bsdf::new(&material.resolve(&world.scene.textures, &t.uvs), t.ns),
+            wo_local: bsdf.to_local(t.wo),
+            bsdf,
         })
     }
 
@@ -109,7 +113,7 @@ impl Domain {
         }
         let bsdf = &self.bsdf;
         let cos_q = li.wi.dot(self.ns).abs();
-        let mut f = bsdf.eval(self.wo, li.wi) * li.li * cos_q;
+        let mut f = bsdf.eval_with_local_wo(self.wo_local, li.wi) * li.li * cos_q;
         if !is_delta {
             // Area measure: the geometry term's cos θ_x / d².
             f *= y.n.dot(li.wi).abs() / (li.dist * li.dist);

@@ -149,7 +149,10 @@ pub struct RestirDiSettings {
     /// count; otherwise each candidate is drawn from the whole light set. Both are unbiased.
     /// Default true.
     pub light_tiles: bool,
-    /// Shadow-test each initial reservoir's sample and zero W when occluded. Default true.
+    /// Shadow-test each initial reservoir's sample and zero W when occluded (Bitterli 2020's
+    /// visibility reuse). Default false: at a fixed camera it costs more shadow rays (one here
+    /// and the ray-traced MIS weights it makes necessary) than it saves in variance, measured in
+    /// the benchmark.
     pub visibility_reuse: bool,
     /// Reuse the previous iteration's reservoir. Default true.
     pub temporal: bool,
@@ -184,7 +187,7 @@ impl Default for RestirDiSettings {
             bsdf_candidates: 0,
             light_sampler: LightSamplerKind::Power,
             light_tiles: true,
-            visibility_reuse: true,
+            visibility_reuse: false,
             temporal: true,
             m_cap: 20.0,
             spatial_samples: 5,

@@ -228,6 +228,17 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings)> {
         "pairwise, visibility reuse true, no light tiles".to_string(),
         RestirDiSettings {
             light_tiles: false,
+            visibility_reuse: true,
+            ..RestirDiSettings::default()
+        },
+    ));
+    // The benchmark's configuration for stills: spatial reuse only.
+    out.push((
+        "pairwise, visibility reuse false, no temporal reuse, radius 3".to_string(),
+        RestirDiSettings {
+            temporal: false,
+            visibility_reuse: false,
+            radius: 3.0,
             ..RestirDiSettings::default()
         },
     ));
