@@ -28,6 +28,8 @@ use crate::lights::{LightPoint, LightSampler, TriangleEmission};
 use crate::sampling::Rng;
 use crate::world::World;
 
+use super::STAGE_TILES;
+
 /// Light points per tile (that of the paper).
 pub(crate) const TILE_SIZE: usize = 1024;
 
@@ -37,9 +39,6 @@ pub(crate) const MAX_TILES: usize = 128;
 /// Pixels per tile below [`MAX_TILES`]: about one presampled point per pixel, so that the
 /// presampling stays a small share of the candidate pass.
 const PIXELS_PER_TILE: usize = 1024;
-
-/// Random-stream tag of the presampling (beside the tile and iteration).
-const STAGE_TILES: u64 = 4;
 
 /// One presampled light point: a draw of the direct candidate scheme.
 #[derive(Clone, Copy, Debug, PartialEq)]

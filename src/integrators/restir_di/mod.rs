@@ -54,7 +54,6 @@ use std::str::FromStr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use glam::{UVec2, Vec3};
 use rayon::prelude::*;
 
 use crate::film::{Film, FilmSample};
@@ -68,7 +67,7 @@ use super::render::{Iterate, RenderSettings};
 use domain::Domain;
 use gbuffer::GBufferTexel;
 use light_tiles::LightTiles;
-use mis::{combine, ReuseInput};
+use mis::ReuseInput;
 use visibility::{CacheEntry, CachePolicy, VisibilityCounters};
 
 /// Most spatial neighbours one pass may take (per-pixel state is on the stack).
@@ -357,10 +356,42 @@ impl AtomicStats {
     }
 }
 
-/// Random-stream tags of the stages (keys beside the pixel and iteration).
+/// Random-stream tags of the stages (keys beside the pixel, or tile, and iteration).
 const STAGE_CANDIDATES: u64 = 1;
 const STAGE_TEMPORAL: u64 = 2;
 const STAGE_SPATIAL: u64 = 3;
+const STAGE_TILES: u64 = 4;
+
+/// This iteration's state that the reuse passes (temporal and spatial) read.
+pub(crate) struct ReuseFrame<'a> {
+    world: &'a World,
+    settings: &'a RestirDiSettings,
+    width: u32,
+    height: u32,
+    gbuffer: &'a [GBufferTexel],
+    domains: &'a [Option<Domain>],
+    seed: u64,
+    iteration: u32,
+    #[cfg(test)]
+    fault: mis::MisFault,
+}
+
+impl ReuseFrame<'_> {
+    /// Combines `inputs` (index 0 canonical) at the canonical domain with the settings' bias
+    /// correction ([`mis::combine`]); returns the reservoir and the MIS shadow rays traced.
+    fn combine(&self, inputs: &[ReuseInput<'_>], rng: &mut Rng) -> (PixelReservoir, u64) {
+        let (r, counters) = mis::combine(
+            self.world,
+            inputs,
+            self.settings.bias_correction,
+            self.settings.filtered(),
+            rng,
+            #[cfg(test)]
+            self.fault,
+        );
+        (r, counters.shadow_rays)
+    }
+}
 
 /// The ReSTIR DI integrator over one [`World`], holding the per-pixel state across iterations.
 pub struct RestirDi<'w> {
@@ -573,164 +604,56 @@ impl<'w> RestirDi<'w> {
         }
     }
 
-    /// Stage 4: temporal reuse from `prev_reservoirs` into `self.reservoirs`.
+    /// Stage 4: temporal reuse of `prev_reservoirs` into `self.reservoirs`.
     fn temporal_pass(&mut self, seed: u64, iteration: u32, camera: &Camera) {
         let Some(prev_camera) = self.prev_camera.as_ref() else {
             return;
         };
-        let (world, settings, stats) = (self.world, &self.settings, &self.stats);
-        let (w, h) = (self.width, self.height);
-        let width = w as usize;
-        let (gbuffer, prev_gbuffer) = (&self.gbuffer, &self.prev_gbuffer);
-        let (domains, prev_domains) = (&self.domains, &self.prev_domains);
-        let (current, prev) = (&self.reservoirs, &self.prev_reservoirs);
-        let prev_origin = prev_camera.world_from_camera.transform_point3(Vec3::ZERO);
-        #[cfg(test)]
-        let fault = self.fault;
-        self.scratch
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(y, row)| {
-                let mut mis_rays = 0u64;
-                for (x, out) in row.iter_mut().enumerate() {
-                    let pixel = y * width + x;
-                    let texel = &gbuffer[pixel];
-                    let canonical = &current[pixel];
-                    *out = *canonical;
-                    let Some(domain) = &domains[pixel] else {
-                        continue;
-                    };
-                    let Some(pp) = temporal::reproject(
-                        UVec2::new(x as u32, y as u32),
-                        prev_camera,
-                        camera,
-                        texel.p,
-                        w,
-                        h,
-                    ) else {
-                        continue;
-                    };
-                    let prev_index = (pp.y * w + pp.x) as usize;
-                    let prev_texel = &prev_gbuffer[prev_index];
-                    let expected_depth = texel.p.distance(prev_origin);
-                    if !gbuffer::similar(
-                        texel,
-                        prev_texel,
-                        prev_texel.depth,
-                        expected_depth,
-                        settings.normal_threshold,
-                        settings.depth_threshold,
-                    ) {
-                        continue;
-                    }
-                    let Some(prev_domain) = &prev_domains[prev_index] else {
-                        continue;
-                    };
-                    let prev_r = &prev[prev_index];
-                    let c_c = canonical.reservoir.m;
-                    let inputs = [
-                        ReuseInput {
-                            reservoir: canonical,
-                            domain,
-                            confidence: c_c,
-                        },
-                        ReuseInput {
-                            reservoir: prev_r,
-                            domain: prev_domain,
-                            confidence: prev_r.reservoir.m.min(settings.m_cap * c_c),
-                        },
-                    ];
-                    let mut rng =
-                        Rng::for_key(seed, &[pixel as u64, iteration as u64, STAGE_TEMPORAL]);
-                    let (r, counters) = combine(
-                        world,
-                        &inputs,
-                        settings.bias_correction,
-                        settings.filtered(),
-                        &mut rng,
-                        #[cfg(test)]
-                        fault,
-                    );
-                    mis_rays += counters.shadow_rays;
-                    *out = r;
-                }
-                AtomicStats::add(&stats.mis_shadow_rays, mis_rays);
-            });
+        let frame = ReuseFrame {
+            world: self.world,
+            settings: &self.settings,
+            width: self.width,
+            height: self.height,
+            gbuffer: &self.gbuffer,
+            domains: &self.domains,
+            seed,
+            iteration,
+            #[cfg(test)]
+            fault: self.fault,
+        };
+        let history = temporal::History {
+            camera: prev_camera,
+            gbuffer: &self.prev_gbuffer,
+            domains: &self.prev_domains,
+            reservoirs: &self.prev_reservoirs,
+        };
+        let rays = temporal::pass(
+            &frame,
+            camera,
+            &history,
+            &self.reservoirs,
+            &mut self.scratch,
+        );
+        AtomicStats::add(&self.stats.mis_shadow_rays, rays);
         std::mem::swap(&mut self.reservoirs, &mut self.scratch);
     }
 
     /// Stage 5: one spatial pass from `self.reservoirs` into `self.scratch`, then swapped.
     fn spatial_pass(&mut self, seed: u64, iteration: u32, pass: u32) {
-        let (world, settings, stats) = (self.world, &self.settings, &self.stats);
-        let (w, h) = (self.width, self.height);
-        let width = w as usize;
-        let (gbuffer, domains) = (&self.gbuffer, &self.domains);
-        let input = &self.reservoirs;
-        #[cfg(test)]
-        let fault = self.fault;
-        self.scratch
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(y, row)| {
-                let mut mis_rays = 0u64;
-                for (x, out) in row.iter_mut().enumerate() {
-                    let pixel = y * width + x;
-                    let canonical = &input[pixel];
-                    *out = *canonical;
-                    let Some(domain) = &domains[pixel] else {
-                        continue;
-                    };
-                    let mut rng = Rng::for_key(
-                        seed,
-                        &[pixel as u64, iteration as u64, STAGE_SPATIAL, pass as u64],
-                    );
-                    let (chosen, count) = spatial::choose_neighbours(
-                        x as u32,
-                        y as u32,
-                        w,
-                        h,
-                        gbuffer,
-                        settings.spatial_samples,
-                        settings.radius,
-                        settings.normal_threshold,
-                        settings.depth_threshold,
-                        &mut rng,
-                    );
-                    if count == 0 {
-                        continue;
-                    }
-                    let first = ReuseInput {
-                        reservoir: canonical,
-                        domain,
-                        confidence: canonical.reservoir.m,
-                    };
-                    let mut inputs = [first; mis::MAX_INPUTS];
-                    let mut n = 1;
-                    for &index in &chosen[..count] {
-                        if let Some(d) = &domains[index as usize] {
-                            let r = &input[index as usize];
-                            inputs[n] = ReuseInput {
-                                reservoir: r,
-                                domain: d,
-                                confidence: r.reservoir.m,
-                            };
-                            n += 1;
-                        }
-                    }
-                    let (r, counters) = combine(
-                        world,
-                        &inputs[..n],
-                        settings.bias_correction,
-                        settings.filtered(),
-                        &mut rng,
-                        #[cfg(test)]
-                        fault,
-                    );
-                    mis_rays += counters.shadow_rays;
-                    *out = r;
-                }
-                AtomicStats::add(&stats.mis_shadow_rays, mis_rays);
-            });
+        let frame = ReuseFrame {
+            world: self.world,
+            settings: &self.settings,
+            width: self.width,
+            height: self.height,
+            gbuffer: &self.gbuffer,
+            domains: &self.domains,
+            seed,
+            iteration,
+            #[cfg(test)]
+            fault: self.fault,
+        };
+        let rays = spatial::pass(&frame, pass, &self.reservoirs, &mut self.scratch);
+        AtomicStats::add(&self.stats.mis_shadow_rays, rays);
         std::mem::swap(&mut self.reservoirs, &mut self.scratch);
     }
 
