@@ -34,6 +34,21 @@
 //! # Confidence
 //! Confidences add on combination; temporal reuse caps the history's at `m_cap` × the current
 //! reservoir's (which keeps correct MIS weights unbiased and bounds how long history dominates).
+//!
+//! # Measured (the tests in `tests.rs` print these; 128 runs of 16 × 16 pixels each)
+//! - `talbot` and `pairwise` match the path tracer within the tests' tolerance on the Cornell
+//!   box, a glossy scene and punctual lights (relative errors −0.30% to +0.04%, every |z| < 2.4),
+//!   with and without visibility reuse, light tiles and temporal reuse.
+//! - `none` at the defaults is biased low: −0.22% (Cornell box), −0.37% (glossy), −0.62%
+//!   (punctual lights); with visibility reuse on it was −1.09%, −1.54% and −0.46%.
+//! - The visibility cache (an approximation, off by default) changed the Cornell box's mean by
+//!   −0.10%, below the tests' noise.
+//!
+//! # Stills
+//! At a fixed camera temporal reuse correlates the iterations the film averages: in the
+//! many-light benchmark `--no-temporal` (with a radius of about 30 px per 1920 px of width)
+//! reaches about 4x lower error in the same time than the defaults, which follow the paper's
+//! real-time setup and keep the temporal pass ready for a moving camera.
 
 pub mod gbuffer;
 pub mod temporal;
