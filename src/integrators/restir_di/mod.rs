@@ -45,10 +45,12 @@
 //!   −0.10%, below the tests' noise.
 //!
 //! # Stills
-//! At a fixed camera temporal reuse correlates the iterations the film averages: in the
-//! many-light benchmark `--no-temporal` (with a radius of about 30 px per 1920 px of width)
-//! reaches about 4x lower error in the same time than the defaults, which follow the paper's
-//! real-time setup and keep the temporal pass ready for a moving camera.
+//! The defaults are the paper's real-time ones. For a still at a small resolution the spatial
+//! radius matters most: in the many-light benchmark at 160 × 90 pixels a 3 px radius (the
+//! paper's 30 px per 1920 px of width) has 3–4x lower error in the same time than the default
+//! 30 px. At a fixed camera temporal reuse correlates the iterations the film averages: with the
+//! default M cap of 20 it was about 1.2x worse than `--no-temporal`, with an M cap of 5 about
+//! 1.15x better (32k lights, 3 seeds, 3 s each).
 
 pub mod gbuffer;
 pub mod temporal;
