@@ -384,7 +384,6 @@ pub(crate) struct ReuseFrame<'a> {
     world: &'a World,
     settings: &'a RestirDiSettings,
     width: u32,
-    height: u32,
     gbuffer: &'a [GBufferTexel],
     domains: &'a [Option<Domain>],
     seed: u64,
@@ -394,6 +393,44 @@ pub(crate) struct ReuseFrame<'a> {
 }
 
 impl ReuseFrame<'_> {
+    /// Image height in pixels.
+    fn height(&self) -> u32 {
+        (self.gbuffer.len() / self.width.max(1) as usize) as u32
+    }
+
+    /// Fills `out` pixel by pixel: with `reuse(pixel, x, y, domain)` where the pixel has a
+    /// domain and `reuse` combines something (it returns the reservoir and the MIS shadow rays
+    /// traced), with the pixel's `canonical` reservoir otherwise. Returns the rays, summed.
+    fn map_pixels<F>(
+        &self,
+        canonical: &[PixelReservoir],
+        out: &mut [PixelReservoir],
+        reuse: F,
+    ) -> u64
+    where
+        F: Fn(usize, u32, u32, &Domain) -> Option<(PixelReservoir, u64)> + Sync,
+    {
+        let width = self.width as usize;
+        out.par_chunks_mut(width)
+            .enumerate()
+            .map(|(y, row)| {
+                let mut rays = 0u64;
+                for (x, out) in row.iter_mut().enumerate() {
+                    let pixel = y * width + x;
+                    *out = canonical[pixel];
+                    let Some(domain) = &self.domains[pixel] else {
+                        continue;
+                    };
+                    if let Some((r, n)) = reuse(pixel, x as u32, y as u32, domain) {
+                        *out = r;
+                        rays += n;
+                    }
+                }
+                rays
+            })
+            .sum()
+    }
+
     /// Combines `inputs` (index 0 canonical) at the canonical domain with the settings' bias
     /// correction ([`mis::combine`]); returns the reservoir and the MIS shadow rays traced.
     fn combine(&self, inputs: &[ReuseInput<'_>], rng: &mut Rng) -> (PixelReservoir, u64) {
@@ -621,57 +658,46 @@ impl<'w> RestirDi<'w> {
         }
     }
 
-    /// Stage 4: temporal reuse of `prev_reservoirs` into `self.reservoirs`.
-    fn temporal_pass(&mut self, seed: u64, iteration: u32, camera: &Camera) {
-        let Some(prev_camera) = self.prev_camera.as_ref() else {
-            return;
-        };
-        let frame = ReuseFrame {
+    /// What the reuse passes of this iteration read.
+    fn reuse_frame(&self, seed: u64, iteration: u32) -> ReuseFrame<'_> {
+        ReuseFrame {
             world: self.world,
             settings: &self.settings,
             width: self.width,
-            height: self.height,
             gbuffer: &self.gbuffer,
             domains: &self.domains,
             seed,
             iteration,
             #[cfg(test)]
             fault: self.fault,
+        }
+    }
+
+    /// Stage 4: temporal reuse of `prev_reservoirs` into `self.reservoirs`.
+    fn temporal_pass(&mut self, seed: u64, iteration: u32, camera: &Camera) {
+        let Some(prev_camera) = self.prev_camera.as_ref() else {
+            return;
         };
+        let mut out = std::mem::take(&mut self.scratch);
         let history = temporal::History {
             camera: prev_camera,
             gbuffer: &self.prev_gbuffer,
             domains: &self.prev_domains,
             reservoirs: &self.prev_reservoirs,
         };
-        let rays = temporal::pass(
-            &frame,
-            camera,
-            &history,
-            &self.reservoirs,
-            &mut self.scratch,
-        );
+        let frame = self.reuse_frame(seed, iteration);
+        let rays = temporal::pass(&frame, camera, &history, &self.reservoirs, &mut out);
         AtomicStats::add(&self.stats.mis_shadow_rays, rays);
-        std::mem::swap(&mut self.reservoirs, &mut self.scratch);
+        self.scratch = std::mem::replace(&mut self.reservoirs, out);
     }
 
-    /// Stage 5: one spatial pass from `self.reservoirs` into `self.scratch`, then swapped.
+    /// Stage 5: one spatial pass from `self.reservoirs` into new reservoirs.
     fn spatial_pass(&mut self, seed: u64, iteration: u32, pass: u32) {
-        let frame = ReuseFrame {
-            world: self.world,
-            settings: &self.settings,
-            width: self.width,
-            height: self.height,
-            gbuffer: &self.gbuffer,
-            domains: &self.domains,
-            seed,
-            iteration,
-            #[cfg(test)]
-            fault: self.fault,
-        };
-        let rays = spatial::pass(&frame, pass, &self.reservoirs, &mut self.scratch);
+        let mut out = std::mem::take(&mut self.scratch);
+        let frame = self.reuse_frame(seed, iteration);
+        let rays = spatial::pass(&frame, pass, &self.reservoirs, &mut out);
         AtomicStats::add(&self.stats.mis_shadow_rays, rays);
-        std::mem::swap(&mut self.reservoirs, &mut self.scratch);
+        self.scratch = std::mem::replace(&mut self.reservoirs, out);
     }
 
     /// Stage 6: shading into the film.

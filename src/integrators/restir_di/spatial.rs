@@ -5,7 +5,6 @@
 //! correction. Passes ping-pong: pass k reads only pass k − 1's output.
 
 use glam::Vec2;
-use rayon::prelude::*;
 
 use crate::sampling::warp::sample_uniform_disk_concentric;
 use crate::sampling::Rng;
@@ -24,65 +23,51 @@ pub(crate) fn pass(
     out: &mut [PixelReservoir],
 ) -> u64 {
     let settings = frame.settings;
-    let (w, h) = (frame.width, frame.height);
-    out.par_chunks_mut(w as usize)
-        .enumerate()
-        .map(|(y, row)| {
-            let mut mis_rays = 0u64;
-            for (x, out) in row.iter_mut().enumerate() {
-                let pixel = y * w as usize + x;
-                let canonical = &input[pixel];
-                *out = *canonical;
-                let Some(domain) = &frame.domains[pixel] else {
-                    continue;
+    let (w, h) = (frame.width, frame.height());
+    frame.map_pixels(input, out, |pixel, x, y, domain| {
+        let keys = [
+            pixel as u64,
+            frame.iteration as u64,
+            STAGE_SPATIAL,
+            pass as u64,
+        ];
+        let mut rng = Rng::for_key(frame.seed, &keys);
+        let (chosen, count) = choose_neighbours(
+            x,
+            y,
+            w,
+            h,
+            frame.gbuffer,
+            settings.spatial_samples,
+            settings.radius,
+            settings.normal_threshold,
+            settings.depth_threshold,
+            &mut rng,
+        );
+        if count == 0 {
+            return None;
+        }
+        let canonical = &input[pixel];
+        let first = ReuseInput {
+            reservoir: canonical,
+            domain,
+            confidence: canonical.reservoir.m,
+        };
+        let mut inputs = [first; MAX_INPUTS];
+        let mut n = 1;
+        for &index in &chosen[..count] {
+            if let Some(d) = &frame.domains[index as usize] {
+                let r = &input[index as usize];
+                inputs[n] = ReuseInput {
+                    reservoir: r,
+                    domain: d,
+                    confidence: r.reservoir.m,
                 };
-                let keys = [
-                    pixel as u64,
-                    frame.iteration as u64,
-                    STAGE_SPATIAL,
-                    pass as u64,
-                ];
-                let mut rng = Rng::for_key(frame.seed, &keys);
-                let (chosen, count) = choose_neighbours(
-                    x as u32,
-                    y as u32,
-                    w,
-                    h,
-                    frame.gbuffer,
-                    settings.spatial_samples,
-                    settings.radius,
-                    settings.normal_threshold,
-                    settings.depth_threshold,
-                    &mut rng,
-                );
-                if count == 0 {
-                    continue;
-                }
-                let first = ReuseInput {
-                    reservoir: canonical,
-                    domain,
-                    confidence: canonical.reservoir.m,
-                };
-                let mut inputs = [first; MAX_INPUTS];
-                let mut n = 1;
-                for &index in &chosen[..count] {
-                    if let Some(d) = &frame.domains[index as usize] {
-                        let r = &input[index as usize];
-                        inputs[n] = ReuseInput {
-                            reservoir: r,
-                            domain: d,
-                            confidence: r.reservoir.m,
-                        };
-                        n += 1;
-                    }
-                }
-                let (r, rays) = frame.combine(&inputs[..n], &mut rng);
-                mis_rays += rays;
-                *out = r;
+                n += 1;
             }
-            mis_rays
-        })
-        .sum()
+        }
+        Some(frame.combine(&inputs[..n], &mut rng))
+    })
 }
 
 /// Neighbour pixel indices chosen for pixel (x, y): distinct, not the pixel itself, inside the

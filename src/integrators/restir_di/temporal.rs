@@ -5,7 +5,6 @@
 //! The previous domain is the previous iteration's G-buffer texel, so p̂_prev is exact.
 
 use glam::{UVec2, Vec2, Vec3};
-use rayon::prelude::*;
 
 use crate::sampling::Rng;
 use crate::scene::Camera;
@@ -38,66 +37,45 @@ pub(crate) fn pass(
     out: &mut [PixelReservoir],
 ) -> u64 {
     let settings = frame.settings;
-    let (w, h) = (frame.width, frame.height);
+    let (w, h) = (frame.width, frame.height());
     let prev_origin = history
         .camera
         .world_from_camera
         .transform_point3(Vec3::ZERO);
-    out.par_chunks_mut(w as usize)
-        .enumerate()
-        .map(|(y, row)| {
-            let mut mis_rays = 0u64;
-            for (x, out) in row.iter_mut().enumerate() {
-                let pixel = y * w as usize + x;
-                let texel = &frame.gbuffer[pixel];
-                let canonical = &current[pixel];
-                *out = *canonical;
-                let Some(domain) = &frame.domains[pixel] else {
-                    continue;
-                };
-                let here = UVec2::new(x as u32, y as u32);
-                let Some(pp) = reproject(here, history.camera, camera, texel.p, w, h) else {
-                    continue;
-                };
-                let prev_index = (pp.y * w + pp.x) as usize;
-                let prev_texel = &history.gbuffer[prev_index];
-                let expected_depth = texel.p.distance(prev_origin);
-                if !gbuffer::similar(
-                    texel,
-                    prev_texel,
-                    prev_texel.depth,
-                    expected_depth,
-                    settings.normal_threshold,
-                    settings.depth_threshold,
-                ) {
-                    continue;
-                }
-                let Some(prev_domain) = &history.domains[prev_index] else {
-                    continue;
-                };
-                let prev_r = &history.reservoirs[prev_index];
-                let c_c = canonical.reservoir.m;
-                let inputs = [
-                    ReuseInput {
-                        reservoir: canonical,
-                        domain,
-                        confidence: c_c,
-                    },
-                    ReuseInput {
-                        reservoir: prev_r,
-                        domain: prev_domain,
-                        confidence: prev_r.reservoir.m.min(settings.m_cap * c_c),
-                    },
-                ];
-                let keys = [pixel as u64, frame.iteration as u64, STAGE_TEMPORAL];
-                let mut rng = Rng::for_key(frame.seed, &keys);
-                let (r, rays) = frame.combine(&inputs, &mut rng);
-                mis_rays += rays;
-                *out = r;
-            }
-            mis_rays
-        })
-        .sum()
+    frame.map_pixels(current, out, |pixel, x, y, domain| {
+        let texel = &frame.gbuffer[pixel];
+        let pp = reproject(UVec2::new(x, y), history.camera, camera, texel.p, w, h)?;
+        let prev_index = (pp.y * w + pp.x) as usize;
+        let prev_texel = &history.gbuffer[prev_index];
+        let expected_depth = texel.p.distance(prev_origin);
+        if !gbuffer::similar(
+            texel,
+            prev_texel,
+            prev_texel.depth,
+            expected_depth,
+            settings.normal_threshold,
+            settings.depth_threshold,
+        ) {
+            return None;
+        }
+        let prev_domain = history.domains[prev_index].as_ref()?;
+        let (canonical, prev_r) = (&current[pixel], &history.reservoirs[prev_index]);
+        let c_c = canonical.reservoir.m;
+        let inputs = [
+            ReuseInput {
+                reservoir: canonical,
+                domain,
+                confidence: c_c,
+            },
+            ReuseInput {
+                reservoir: prev_r,
+                domain: prev_domain,
+                confidence: prev_r.reservoir.m.min(settings.m_cap * c_c),
+            },
+        ];
+        let keys = [pixel as u64, frame.iteration as u64, STAGE_TEMPORAL];
+        Some(frame.combine(&inputs, &mut Rng::for_key(frame.seed, &keys)))
+    })
 }
 
 /// The pixel of the previous camera's image that saw the world position `p`, for a pixel whose
