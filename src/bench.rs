@@ -351,45 +351,29 @@ pub struct MethodResult {
 }
 
 impl MethodResult {
+    /// Median of `f` over the repeats (NaN without runs or with a NaN value).
+    fn median_over_runs(&self, f: impl Fn(&Run) -> f64) -> f64 {
+        median(&self.runs.iter().map(f).collect::<Vec<_>>()).unwrap_or(f64::NAN)
+    }
+
     /// Median measured relMSE over the repeats.
     pub fn rel_mse(&self) -> f64 {
-        median(&self.runs.iter().map(|r| r.rel_mse).collect::<Vec<_>>()).unwrap_or(f64::NAN)
+        self.median_over_runs(|r| r.rel_mse)
     }
 
     /// Median measured relMSE over the surface pixels, over the repeats.
     pub fn rel_mse_surfaces(&self) -> f64 {
-        median(
-            &self
-                .runs
-                .iter()
-                .map(|r| r.rel_mse_surfaces)
-                .collect::<Vec<_>>(),
-        )
-        .unwrap_or(f64::NAN)
+        self.median_over_runs(|r| r.rel_mse_surfaces)
     }
 
     /// Median iterations over the repeats.
     pub fn iterations(&self) -> f64 {
-        median(
-            &self
-                .runs
-                .iter()
-                .map(|r| f64::from(r.iterations))
-                .collect::<Vec<_>>(),
-        )
-        .unwrap_or(f64::NAN)
+        self.median_over_runs(|r| f64::from(r.iterations))
     }
 
     /// Median seconds per iteration over the repeats.
     pub fn seconds_per_iteration(&self) -> f64 {
-        median(
-            &self
-                .runs
-                .iter()
-                .map(Run::seconds_per_iteration)
-                .collect::<Vec<_>>(),
-        )
-        .unwrap_or(f64::NAN)
+        self.median_over_runs(Run::seconds_per_iteration)
     }
 
     /// Seconds per iteration of each ReSTIR DI pass ([`RestirDiStats::pass_seconds`] divided by
