@@ -91,9 +91,11 @@ struct RenderArgs {
     /// Camera by name or index (default: the scene's first camera, or a framing camera).
     #[arg(long)]
     camera: Option<String>,
-    /// AOV layers to add to the EXR: a comma list of albedo, normal, depth, and for
-    /// --integrator restir-di the final reservoir's m (confidence), w (contribution weight) and
-    /// light (selected light id of the last iteration, -1 for none).
+    /// AOV layers to add to the EXR: a comma list of albedo, normal, depth, direct (emission
+    /// seen by the camera plus direct lighting at the first hit), indirect (the rest of the
+    /// radiance), and for --integrator restir-di the final reservoir's m (confidence), w
+    /// (contribution weight) and light (selected light id of the last iteration, -1 for none);
+    /// gi.m and gi.w are the m and w of the final ReSTIR GI reservoir (integrators with GI).
     #[arg(long)]
     aov: Option<AovSet>,
     /// Also write a tonemapped sRGB PNG preview next to the EXR.
@@ -738,6 +740,38 @@ mod tests {
                 ..base
             }
         );
+    }
+
+    #[test]
+    fn every_aov_parses_and_is_in_the_help_and_the_readme() {
+        let all = AovSet::ALL.to_string();
+        let Command::Render(a) = parse(&["restir", "render", "--aov", &all]).expect("parse") else {
+            panic!("expected render");
+        };
+        assert_eq!(a.aov, Some(AovSet::ALL), "--aov {all}");
+        assert!(parse(&["restir", "render", "--aov", "direct,gi"]).is_err());
+        let cli = Cli::command();
+        let render = cli.find_subcommand("render").expect("render subcommand");
+        let help = render
+            .get_arguments()
+            .find(|a| a.get_id() == "aov")
+            .and_then(|a| a.get_help())
+            .map(|h| h.to_string())
+            .expect("--aov has a help");
+        let readme = include_str!("../README.md");
+        for aov in film::Aov::ALL {
+            let name = aov.name();
+            assert!(
+                help.split(|c: char| c.is_whitespace() || c == ',' || c == ';')
+                    .any(|word| word == name),
+                "--aov's help does not name `{name}`: {help}"
+            );
+            let row = format!("| `{name}` | `{}`", aov.channel_names()[0]);
+            assert!(
+                readme.lines().any(|l| l.starts_with(&row)),
+                "README's AOV table has no row starting {row:?}"
+            );
+        }
     }
 
     #[test]

@@ -30,16 +30,25 @@ pub struct FilmSample {
     pub normal: Vec3,
     /// Camera-ray distance to the first hit; `None` when the ray escaped the scene.
     pub depth: Option<f32>,
+    /// The part of `radiance` that is emission seen by the camera plus direct lighting at the
+    /// first hit (linear RGB; the [`Aov::Direct`] layer).
+    pub direct: Vec3,
+    /// The rest of `radiance`: light that bounced at least once more (linear RGB; the
+    /// [`Aov::Indirect`] layer). Integrators that fill both keep `direct + indirect ==
+    /// radiance`; the film does not check it.
+    pub indirect: Vec3,
 }
 
 impl FilmSample {
-    /// A sample with radiance only: zero albedo and normal, no hit.
+    /// A sample with radiance only: zero albedo, normal, direct and indirect parts, no hit.
     pub fn new(radiance: Vec3) -> FilmSample {
         FilmSample {
             radiance,
             albedo: Vec3::ZERO,
             normal: Vec3::ZERO,
             depth: None,
+            direct: Vec3::ZERO,
+            indirect: Vec3::ZERO,
         }
     }
 
@@ -49,6 +58,8 @@ impl FilmSample {
             && (!aovs.contains(Aov::Albedo) || self.albedo.is_finite())
             && (!aovs.contains(Aov::Normal) || self.normal.is_finite())
             && (!aovs.contains(Aov::Depth) || self.depth.map_or(true, f32::is_finite))
+            && (!aovs.contains(Aov::Direct) || self.direct.is_finite())
+            && (!aovs.contains(Aov::Indirect) || self.indirect.is_finite())
     }
 }
 
@@ -97,22 +108,33 @@ struct DepthSum {
     hits: u32,
 }
 
-/// What a ReSTIR integrator reports about the final reservoir a sample was shaded with (the
-/// [`Aov::RestirM`], [`Aov::RestirW`] and [`Aov::RestirLight`] layers).
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct ReservoirAov {
-    /// Confidence M.
-    m: f32,
-    /// Unbiased contribution weight W.
-    w: f32,
-    /// The selected light, if any.
-    light: Option<u32>,
+/// What a ReSTIR integrator reports about the final reservoirs a sample was shaded with: the
+/// [`Aov::RestirM`], [`Aov::RestirW`], [`Aov::RestirLight`] layers of the light (DI)
+/// reservoir and the [`Aov::RestirGiM`], [`Aov::RestirGiW`] layers of the GI reservoir. An
+/// integrator without one of the two kinds passes 0 for its M and W (the default).
+///
+/// Each value is read only when the film records its layer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReservoirAovs {
+    /// Confidence M of the final DI reservoir.
+    pub m: f32,
+    /// Unbiased contribution weight W of the final DI reservoir.
+    pub w: f32,
+    /// The light the final DI reservoir selected, if any (kept from the last sample, not
+    /// averaged).
+    pub light: Option<u32>,
+    /// Confidence M of the final GI reservoir.
+    pub gi_m: f32,
+    /// Unbiased contribution weight W of the final GI reservoir.
+    pub gi_w: f32,
 }
 
-impl ReservoirAov {
+impl ReservoirAovs {
     fn is_finite_for(&self, aovs: AovSet) -> bool {
         (!aovs.contains(Aov::RestirM) || self.m.is_finite())
             && (!aovs.contains(Aov::RestirW) || self.w.is_finite())
+            && (!aovs.contains(Aov::RestirGiM) || self.gi_m.is_finite())
+            && (!aovs.contains(Aov::RestirGiW) || self.gi_w.is_finite())
     }
 }
 
@@ -127,9 +149,13 @@ struct Buffers {
     albedo: Vec<[f64; 3]>,
     normal: Vec<[f64; 3]>,
     depth: Vec<DepthSum>,
+    direct: Vec<[f64; 3]>,
+    indirect: Vec<[f64; 3]>,
     restir_m: Vec<f64>,
     restir_w: Vec<f64>,
     restir_light: Vec<f32>,
+    restir_gi_m: Vec<f64>,
+    restir_gi_w: Vec<f64>,
 }
 
 impl Buffers {
@@ -141,9 +167,13 @@ impl Buffers {
             albedo: vec![[0.0; 3]; len(Aov::Albedo)],
             normal: vec![[0.0; 3]; len(Aov::Normal)],
             depth: vec![DepthSum::default(); len(Aov::Depth)],
+            direct: vec![[0.0; 3]; len(Aov::Direct)],
+            indirect: vec![[0.0; 3]; len(Aov::Indirect)],
             restir_m: vec![0.0; len(Aov::RestirM)],
             restir_w: vec![0.0; len(Aov::RestirW)],
             restir_light: vec![NO_LIGHT_ID; len(Aov::RestirLight)],
+            restir_gi_m: vec![0.0; len(Aov::RestirGiM)],
+            restir_gi_w: vec![0.0; len(Aov::RestirGiW)],
         }
     }
 
@@ -154,9 +184,13 @@ impl Buffers {
             albedo: &mut self.albedo,
             normal: &mut self.normal,
             depth: &mut self.depth,
+            direct: &mut self.direct,
+            indirect: &mut self.indirect,
             restir_m: &mut self.restir_m,
             restir_w: &mut self.restir_w,
             restir_light: &mut self.restir_light,
+            restir_gi_m: &mut self.restir_gi_m,
+            restir_gi_w: &mut self.restir_gi_w,
         }
     }
 }
@@ -169,9 +203,23 @@ struct PixelsMut<'a> {
     albedo: &'a mut [[f64; 3]],
     normal: &'a mut [[f64; 3]],
     depth: &'a mut [DepthSum],
+    direct: &'a mut [[f64; 3]],
+    indirect: &'a mut [[f64; 3]],
     restir_m: &'a mut [f64],
     restir_w: &'a mut [f64],
     restir_light: &'a mut [f32],
+    restir_gi_m: &'a mut [f64],
+    restir_gi_w: &'a mut [f64],
+}
+
+/// Splits the first `n` elements off `slice` (an empty slice stays empty: AOVs not recorded).
+fn split_off_front<'a, T>(slice: &mut &'a mut [T], n: usize) -> &'a mut [T] {
+    if slice.is_empty() {
+        return &mut [];
+    }
+    let (front, rest) = std::mem::take(slice).split_at_mut(n);
+    *slice = rest;
+    front
 }
 
 fn add3(sum: &mut [f64; 3], v: Vec3) {
@@ -180,11 +228,29 @@ fn add3(sum: &mut [f64; 3], v: Vec3) {
     }
 }
 
-impl PixelsMut<'_> {
-    /// Adds `sample` (and, from a ReSTIR integrator, its reservoir's values) to pixel `i` of
+impl<'a> PixelsMut<'a> {
+    /// Splits the first `n` pixels (and their AOV accumulators) off the run.
+    fn split_off_front(&mut self, n: usize) -> PixelsMut<'a> {
+        PixelsMut {
+            aovs: self.aovs,
+            pixels: split_off_front(&mut self.pixels, n),
+            albedo: split_off_front(&mut self.albedo, n),
+            normal: split_off_front(&mut self.normal, n),
+            depth: split_off_front(&mut self.depth, n),
+            direct: split_off_front(&mut self.direct, n),
+            indirect: split_off_front(&mut self.indirect, n),
+            restir_m: split_off_front(&mut self.restir_m, n),
+            restir_w: split_off_front(&mut self.restir_w, n),
+            restir_light: split_off_front(&mut self.restir_light, n),
+            restir_gi_m: split_off_front(&mut self.restir_gi_m, n),
+            restir_gi_w: split_off_front(&mut self.restir_gi_w, n),
+        }
+    }
+
+    /// Adds `sample` (and, from a ReSTIR integrator, its reservoirs' values) to pixel `i` of
     /// the run; `false` if it was rejected (and counted). Without `reservoir` the ReSTIR layers
     /// are left unchanged.
-    fn add(&mut self, i: usize, sample: &FilmSample, reservoir: Option<&ReservoirAov>) -> bool {
+    fn add(&mut self, i: usize, sample: &FilmSample, reservoir: Option<&ReservoirAovs>) -> bool {
         let Some(pixel) = self.pixels.get_mut(i) else {
             debug_assert!(false, "pixel {i} outside a run of {}", self.pixels.len());
             return false;
@@ -207,6 +273,12 @@ impl PixelsMut<'_> {
             depth.sum += f64::from(d);
             depth.hits = depth.hits.saturating_add(1);
         }
+        if let Some(direct) = self.direct.get_mut(i) {
+            add3(direct, sample.direct);
+        }
+        if let Some(indirect) = self.indirect.get_mut(i) {
+            add3(indirect, sample.indirect);
+        }
         if let Some(r) = reservoir {
             if let Some(m) = self.restir_m.get_mut(i) {
                 *m += f64::from(r.m);
@@ -216,6 +288,12 @@ impl PixelsMut<'_> {
             }
             if let Some(light) = self.restir_light.get_mut(i) {
                 *light = r.light.map_or(NO_LIGHT_ID, |l| l as f32);
+            }
+            if let Some(m) = self.restir_gi_m.get_mut(i) {
+                *m += f64::from(r.gi_m);
+            }
+            if let Some(w) = self.restir_gi_w.get_mut(i) {
+                *w += f64::from(r.gi_w);
             }
         }
         true
@@ -282,7 +360,7 @@ impl Film {
         x: u32,
         y: u32,
         sample: &FilmSample,
-        reservoir: Option<&ReservoirAov>,
+        reservoir: Option<&ReservoirAovs>,
     ) -> bool {
         if x >= self.width || y >= self.height {
             debug_assert!(
@@ -297,70 +375,32 @@ impl Film {
     }
 
     /// As [`add_sample`](Self::add_sample), from an integrator with reservoirs: also records
-    /// the final reservoir's confidence `m`, contribution weight `w` and selected light (the
-    /// ReSTIR AOVs, when the film records them; see [`Aov::RestirM`]). A non-finite `m` or `w`
-    /// in a recorded layer rejects the whole sample.
+    /// the final reservoirs' confidences, contribution weights and selected light (the ReSTIR
+    /// AOVs, when the film records them; see [`ReservoirAovs`]). A non-finite M or W in a
+    /// recorded layer rejects the whole sample.
     pub fn add_reservoir_sample(
         &mut self,
         x: u32,
         y: u32,
         sample: &FilmSample,
-        m: f32,
-        w: f32,
-        light: Option<u32>,
+        reservoirs: &ReservoirAovs,
     ) -> bool {
-        self.add_at(x, y, sample, Some(&ReservoirAov { m, w, light }))
+        self.add_at(x, y, sample, Some(reservoirs))
     }
 
     /// The film's rows as independent mutable views, for `rows_mut().for_each(|row| ...)` on
     /// the rayon pool. Each row is handed to exactly one task, so the result is independent of
     /// the thread count as long as each task adds its samples in a fixed order.
     pub fn rows_mut(&mut self) -> impl IndexedParallelIterator<Item = FilmRow<'_>> + '_ {
-        let (width, height) = (self.width as usize, self.height as usize);
-        let aovs = self.buffers.aovs;
-        let Buffers {
-            pixels,
-            albedo,
-            normal,
-            depth,
-            restir_m,
-            restir_w,
-            restir_light,
-            ..
-        } = &mut self.buffers;
-        let albedo_rows = row_chunks(albedo, width, height);
-        let normal_rows = row_chunks(normal, width, height);
-        let depth_rows = row_chunks(depth, width, height);
-        let m_rows = row_chunks(restir_m, width, height);
-        let w_rows = row_chunks(restir_w, width, height);
-        let light_rows = row_chunks(restir_light, width, height);
-        pixels
-            .par_chunks_mut(width)
-            .zip(albedo_rows)
-            .zip(normal_rows)
-            .zip(depth_rows)
-            .zip(m_rows)
-            .zip(w_rows)
-            .zip(light_rows)
-            .enumerate()
-            .map(
-                move |(
-                    y,
-                    ((((((pixels, albedo), normal), depth), restir_m), restir_w), restir_light),
-                )| FilmRow {
-                    y: y as u32,
-                    view: PixelsMut {
-                        aovs,
-                        pixels,
-                        albedo,
-                        normal,
-                        depth,
-                        restir_m,
-                        restir_w,
-                        restir_light,
-                    },
-                },
-            )
+        let width = self.width as usize;
+        let mut rest = self.buffers.view();
+        let rows: Vec<FilmRow<'_>> = (0..self.height)
+            .map(|y| FilmRow {
+                y,
+                view: rest.split_off_front(width),
+            })
+            .collect();
+        rows.into_par_iter()
     }
 
     /// Total accepted samples over all pixels.
@@ -382,11 +422,12 @@ impl Film {
     }
 
     /// The resolved image: per-pixel means of the accepted samples as channels `R`, `G`, `B`
-    /// (0 for a pixel without samples), then each recorded AOV's layer-prefixed channels
-    /// (see [`Aov::channel_names`]). Depth is averaged over the samples that hit and is `+inf`
-    /// where none did; the ReSTIR M and W layers are means over the accepted samples (0 for
-    /// samples added without reservoir values), the light layer is the id of the last accepted
-    /// reservoir sample, -1 when it had none or there was none.
+    /// (0 for a pixel without samples), then each recorded AOV's layer-prefixed channels in
+    /// the order of [`Aov::ALL`] (see [`Aov::channel_names`]). Depth is averaged over the
+    /// samples that hit and is `+inf` where none did; direct and indirect are means over the
+    /// accepted samples like radiance; the ReSTIR M and W layers (DI and GI) are means over
+    /// the accepted samples (0 for samples added without reservoir values), the light layer is
+    /// the id of the last accepted reservoir sample, -1 when it had none or there was none.
     pub fn image(&self) -> Image {
         let b = &self.buffers;
         let inv_counts: Vec<f64> = b
@@ -400,53 +441,52 @@ impl Film {
                 }
             })
             .collect();
-        let mut channels: Vec<(&str, Vec<f32>)> = Vec::new();
-        let mut push_means3 = |names: &[&'static str], sums: &[[f64; 3]]| {
-            for (c, &name) in names.iter().enumerate() {
-                let data = sums
-                    .iter()
-                    .zip(&inv_counts)
-                    .map(|(s, &inv)| (s[c] * inv) as f32)
-                    .collect();
-                channels.push((name, data));
-            }
+        let mean = |sum: f64, inv: f64| (sum * inv) as f32;
+        let means1 = |sums: &[f64]| -> Vec<f32> {
+            sums.iter()
+                .zip(&inv_counts)
+                .map(|(&s, &inv)| mean(s, inv))
+                .collect()
+        };
+        // The three channels of a 3-vector layer.
+        let means3 = |sums: &[[f64; 3]]| -> Vec<Vec<f32>> {
+            (0..3)
+                .map(|c| {
+                    sums.iter()
+                        .zip(&inv_counts)
+                        .map(|(s, &inv)| mean(s[c], inv))
+                        .collect()
+                })
+                .collect()
         };
         let radiance: Vec<[f64; 3]> = b.pixels.iter().map(|p| p.radiance_sum).collect();
-        push_means3(&["R", "G", "B"], &radiance);
-        if b.aovs.contains(Aov::Albedo) {
-            push_means3(Aov::Albedo.channel_names(), &b.albedo);
-        }
-        if b.aovs.contains(Aov::Normal) {
-            push_means3(Aov::Normal.channel_names(), &b.normal);
-        }
-        if b.aovs.contains(Aov::Depth) {
-            let data = b
-                .depth
-                .iter()
-                .map(|d| {
-                    if d.hits == 0 {
-                        f32::INFINITY
-                    } else {
-                        (d.sum / f64::from(d.hits)) as f32
-                    }
-                })
-                .collect();
-            channels.push((Aov::Depth.channel_names()[0], data));
-        }
-        let mut push_means1 = |aov: Aov, sums: &[f64]| {
-            if b.aovs.contains(aov) {
-                let data = sums
+        let mut channels: Vec<(&str, Vec<f32>)> =
+            ["R", "G", "B"].into_iter().zip(means3(&radiance)).collect();
+        for aov in b.aovs.iter() {
+            let layer = match aov {
+                Aov::Albedo => means3(&b.albedo),
+                Aov::Normal => means3(&b.normal),
+                Aov::Depth => vec![b
+                    .depth
                     .iter()
-                    .zip(&inv_counts)
-                    .map(|(s, &inv)| (s * inv) as f32)
-                    .collect();
-                channels.push((aov.channel_names()[0], data));
-            }
-        };
-        push_means1(Aov::RestirM, &b.restir_m);
-        push_means1(Aov::RestirW, &b.restir_w);
-        if b.aovs.contains(Aov::RestirLight) {
-            channels.push((Aov::RestirLight.channel_names()[0], b.restir_light.clone()));
+                    .map(|d| {
+                        if d.hits == 0 {
+                            f32::INFINITY
+                        } else {
+                            (d.sum / f64::from(d.hits)) as f32
+                        }
+                    })
+                    .collect()],
+                Aov::Direct => means3(&b.direct),
+                Aov::Indirect => means3(&b.indirect),
+                Aov::RestirM => vec![means1(&b.restir_m)],
+                Aov::RestirW => vec![means1(&b.restir_w)],
+                Aov::RestirLight => vec![b.restir_light.clone()],
+                Aov::RestirGiM => vec![means1(&b.restir_gi_m)],
+                Aov::RestirGiW => vec![means1(&b.restir_gi_w)],
+            };
+            debug_assert_eq!(layer.len(), aov.channel_names().len());
+            channels.extend(aov.channel_names().iter().copied().zip(layer));
         }
         let channels = channels
             .into_iter()
@@ -456,15 +496,6 @@ impl Film {
             })
             .collect();
         Image::from_valid_parts(self.width, self.height, channels)
-    }
-}
-
-/// `height` rows of `width` elements of `buf`, or `height` empty slices if `buf` is empty.
-fn row_chunks<T>(buf: &mut [T], width: usize, height: usize) -> Vec<&mut [T]> {
-    if buf.is_empty() {
-        (0..height).map(|_| <&mut [T]>::default()).collect()
-    } else {
-        buf.chunks_mut(width).collect()
     }
 }
 
@@ -496,18 +527,15 @@ impl FilmRow<'_> {
         self.view.add(x as usize, sample, None)
     }
 
-    /// Adds a sample with its final reservoir's values to pixel `x` of this row; as
+    /// Adds a sample with its final reservoirs' values to pixel `x` of this row; as
     /// [`Film::add_reservoir_sample`].
     pub fn add_reservoir_sample(
         &mut self,
         x: u32,
         sample: &FilmSample,
-        m: f32,
-        w: f32,
-        light: Option<u32>,
+        reservoirs: &ReservoirAovs,
     ) -> bool {
-        self.view
-            .add(x as usize, sample, Some(&ReservoirAov { m, w, light }))
+        self.view.add(x as usize, sample, Some(reservoirs))
     }
 }
 
@@ -526,6 +554,20 @@ mod tests {
             albedo: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
             normal: Vec3::new(rng.next_f32() - 0.5, 1.0, 0.3).normalize(),
             depth: (rng.next_f32() < 0.8).then(|| 10.0 * rng.next_f32()),
+            direct: Vec3::new(heavy * 0.25, rng.next_f32(), rng.next_f32()),
+            indirect: Vec3::new(heavy * 0.75, rng.next_f32(), -rng.next_f32()),
+        }
+    }
+
+    /// The reservoir values of the `s`-th sample of pixel (x, y); every fifth has no light.
+    fn reservoirs_for(x: u32, y: u32, s: u32) -> ReservoirAovs {
+        let mut rng = Rng::for_key(8, &[u64::from(x), u64::from(y), u64::from(s)]);
+        ReservoirAovs {
+            m: rng.next_below(40) as f32,
+            w: rng.next_f32() * 2f32.powi(rng.next_below(60) as i32 - 30),
+            light: (s % 5 != 0).then(|| rng.next_below(1000)),
+            gi_m: rng.next_below(30) as f32,
+            gi_w: rng.next_f32() * 2f32.powi(rng.next_below(60) as i32 - 30),
         }
     }
 
@@ -543,7 +585,16 @@ mod tests {
             film.rows_mut().for_each(|mut row| {
                 for x in 0..row.width() {
                     for s in 0..SPP {
-                        row.add_sample(x, &sample_for(x, row.y(), s));
+                        let y = row.y();
+                        if (x + s) % 3 == 0 {
+                            row.add_sample(x, &sample_for(x, y, s));
+                        } else {
+                            row.add_reservoir_sample(
+                                x,
+                                &sample_for(x, y, s),
+                                &reservoirs_for(x, y, s),
+                            );
+                        }
                     }
                 }
             })
@@ -567,35 +618,150 @@ mod tests {
             depth: Some(2.0),
             ..FilmSample::new(Vec3::ONE)
         };
+        let r = |m, w, light, gi_m, gi_w| ReservoirAovs {
+            m,
+            w,
+            light,
+            gi_m,
+            gi_w,
+        };
         // Pixel 0: two reservoir samples, the last without a light; pixel 1: a rejected one
         // (W = NaN) after an accepted one; pixel 2: only a plain sample (a path tracer's).
-        assert!(film.add_reservoir_sample(0, 0, &hit, 32.0, 0.5, Some(7)));
-        assert!(film.add_reservoir_sample(0, 0, &hit, 64.0, 1.5, None));
-        assert!(film.add_reservoir_sample(1, 0, &hit, 10.0, 2.0, Some(3)));
-        assert!(!film.add_reservoir_sample(1, 0, &hit, 10.0, f32::NAN, Some(4)));
+        let added = [
+            (0, r(32.0, 0.5, Some(7), 4.0, 0.25)),
+            (0, r(64.0, 1.5, None, 8.0, 0.75)),
+            (1, r(10.0, 2.0, Some(3), 1.0, 3.0)),
+        ];
+        for (x, values) in &added {
+            assert!(film.add_reservoir_sample(*x, 0, &hit, values));
+        }
+        assert!(!film.add_reservoir_sample(1, 0, &hit, &r(10.0, f32::NAN, Some(4), 1.0, 1.0)));
         assert!(film.add_sample(2, 0, &hit));
         let image = film.image();
         let channel = |name: &str| image.channel(name).expect(name).data.clone();
         assert_eq!(channel("restir.M"), [48.0, 10.0, 0.0]);
         assert_eq!(channel("restir.W"), [1.0, 2.0, 0.0]);
         assert_eq!(channel("restir.light"), [-1.0, 3.0, -1.0]);
+        assert_eq!(channel("restir.gi.M"), [6.0, 1.0, 0.0]);
+        assert_eq!(channel("restir.gi.W"), [0.5, 3.0, 0.0]);
         assert_eq!(film.rejected_samples(), 1);
         // Rows record the same values as the single-threaded path.
         let mut rows = Film::new(3, 1, aovs).unwrap();
         rows.rows_mut().for_each(|mut row| {
-            row.add_reservoir_sample(0, &hit, 32.0, 0.5, Some(7));
-            row.add_reservoir_sample(0, &hit, 64.0, 1.5, None);
-            row.add_reservoir_sample(1, &hit, 10.0, 2.0, Some(3));
+            for (x, values) in &added {
+                row.add_reservoir_sample(*x, &hit, values);
+            }
             row.add_sample(2, &hit);
         });
+        assert!(
+            bits(&rows.image()) == bits(&image),
+            "rows and the film record different reservoir layers"
+        );
+    }
+
+    #[test]
+    fn gi_reservoir_layers_reject_non_finite_values_only_when_recorded() {
+        let sample = FilmSample::new(Vec3::ONE);
+        let good = ReservoirAovs {
+            m: 1.0,
+            w: 1.0,
+            light: None,
+            gi_m: 2.0,
+            gi_w: 0.5,
+        };
+        let bad_values = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
+        for aov in [Aov::RestirGiM, Aov::RestirGiW] {
+            let mut film = Film::new(1, 1, AovSet::EMPTY.with(aov)).unwrap();
+            let mut other = Film::new(1, 1, AovSet::RESTIR.difference(AovSet::GI)).unwrap();
+            for v in bad_values {
+                let bad = if aov == Aov::RestirGiM {
+                    ReservoirAovs { gi_m: v, ..good }
+                } else {
+                    ReservoirAovs { gi_w: v, ..good }
+                };
+                assert!(
+                    !film.add_reservoir_sample(0, 0, &sample, &bad),
+                    "{aov} = {v}"
+                );
+                assert!(
+                    other.add_reservoir_sample(0, 0, &sample, &bad),
+                    "{aov} = {v} is not recorded and must not reject the sample"
+                );
+            }
+            assert!(film.add_reservoir_sample(0, 0, &sample, &good));
+            assert_eq!(film.rejected_samples(), 3);
+            assert_eq!(film.accepted_samples(), 1);
+            let image = film.image();
+            let expected = if aov == Aov::RestirGiM { 2.0 } else { 0.5 };
+            assert_eq!(
+                image.channel(aov.channel_names()[0]).unwrap().data,
+                [expected]
+            );
+            assert_eq!(
+                image.rgb().unwrap(),
+                [[1.0; 3]],
+                "the rejected radiance is dropped too"
+            );
+        }
+    }
+
+    #[test]
+    fn direct_and_indirect_are_means_and_a_non_finite_part_rejects_the_sample() {
+        let aovs = AovSet::EMPTY.with(Aov::Direct).with(Aov::Indirect);
+        let mut film = Film::new(2, 1, aovs).unwrap();
+        let split = |direct: Vec3, indirect: Vec3| FilmSample {
+            direct,
+            indirect,
+            ..FilmSample::new(direct + indirect)
+        };
+        assert!(film.add_sample(0, 0, &split(Vec3::new(1.0, 2.0, 3.0), Vec3::splat(0.5))));
+        assert!(film.add_sample(
+            0,
+            0,
+            &split(Vec3::new(3.0, 0.0, 1.0), Vec3::new(1.5, -0.5, 0.5))
+        ));
+        // From a reservoir integrator the parts are recorded the same way.
+        let reservoirs = ReservoirAovs::default();
+        assert!(film.add_reservoir_sample(1, 0, &split(Vec3::ONE, Vec3::ZERO), &reservoirs));
+        // A NaN or infinity in either part rejects the whole sample, even with finite radiance.
+        for (d, i) in [
+            (Vec3::new(f32::NAN, 0.0, 0.0), Vec3::ZERO),
+            (Vec3::ZERO, Vec3::new(0.0, f32::INFINITY, 0.0)),
+            (Vec3::ZERO, Vec3::new(0.0, 0.0, f32::NEG_INFINITY)),
+        ] {
+            let bad = FilmSample {
+                direct: d,
+                indirect: i,
+                ..FilmSample::new(Vec3::ONE)
+            };
+            assert!(!film.add_sample(1, 0, &bad), "direct {d}, indirect {i}");
+        }
+        assert_eq!(film.pixel(1, 0).unwrap().rejected(), 3);
+        let image = film.image();
+        let at = |name: &str, i: usize| image.channel(name).expect(name).data[i];
         assert_eq!(
-            rows.image().channel("restir.M").unwrap().data,
-            [48.0, 10.0, 0.0]
+            [at("direct.R", 0), at("direct.G", 0), at("direct.B", 0)],
+            [2.0, 1.0, 2.0]
         );
         assert_eq!(
-            rows.image().channel("restir.light").unwrap().data,
-            [-1.0, 3.0, -1.0]
+            [
+                at("indirect.R", 0),
+                at("indirect.G", 0),
+                at("indirect.B", 0)
+            ],
+            [1.0, 0.0, 0.5]
         );
+        assert_eq!([at("R", 0), at("G", 0), at("B", 0)], [3.0, 1.0, 2.5]);
+        assert_eq!([at("direct.R", 1), at("indirect.R", 1)], [1.0, 0.0]);
+        // Not recorded: a non-finite part is irrelevant, and there are no such layers.
+        let mut plain = Film::new(1, 1, AovSet::SURFACE).unwrap();
+        let unrecorded = FilmSample {
+            direct: Vec3::NAN,
+            indirect: Vec3::INFINITY,
+            ..FilmSample::new(Vec3::ONE)
+        };
+        assert!(plain.add_sample(0, 0, &unrecorded));
+        assert!(plain.image().channel("direct.R").is_none());
     }
 
     #[test]
@@ -663,6 +829,7 @@ mod tests {
                 albedo,
                 normal,
                 depth,
+                ..FilmSample::new(Vec3::ZERO)
             };
             assert!(film.add_sample(2, 1, &sample));
         }
@@ -738,7 +905,12 @@ mod tests {
         for y in 0..H {
             for x in 0..W {
                 for s in 0..SPP {
-                    sequential.add_sample(x, y, &sample_for(x, y, s));
+                    let sample = sample_for(x, y, s);
+                    if (x + s) % 3 == 0 {
+                        sequential.add_sample(x, y, &sample);
+                    } else {
+                        sequential.add_reservoir_sample(x, y, &sample, &reservoirs_for(x, y, s));
+                    }
                 }
             }
         }

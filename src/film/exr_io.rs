@@ -130,7 +130,7 @@ pub fn read_exr_rgb(path: impl AsRef<Path>) -> Result<(u32, u32, Vec<[f32; 3]>),
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::film::{rel_mse, Aov, AovSet, Film, FilmSample};
+    use crate::film::{rel_mse, Aov, AovSet, Film, FilmSample, ReservoirAovs};
     use ::exr::prelude::f16;
     use glam::Vec3;
 
@@ -140,7 +140,8 @@ mod tests {
         dir
     }
 
-    /// A 5x3 film with every AOV, a few samples per pixel, and one pixel whose rays all escape.
+    /// A 5x3 film with every AOV, a few samples per pixel (from a reservoir integrator), and
+    /// one pixel whose rays all escape.
     fn test_film() -> Film {
         let mut film = Film::new(5, 3, AovSet::ALL).unwrap();
         for y in 0..3 {
@@ -148,16 +149,24 @@ mod tests {
                 for s in 0..3 {
                     let v = (x * 7 + y * 3 + s) as f32 * 0.173;
                     let hit = (x, y) != (4, 2);
-                    film.add_sample(
-                        x,
-                        y,
-                        &FilmSample {
-                            radiance: Vec3::new(v, 0.5 * v, 1.0 / (1.0 + v)),
-                            albedo: Vec3::new(0.1, 0.2, 0.3) * s as f32,
-                            normal: Vec3::new(0.0, 1.0, -(s as f32)).normalize(),
-                            depth: hit.then_some(1.0 + v),
-                        },
-                    );
+                    let radiance = Vec3::new(v, 0.5 * v, 1.0 / (1.0 + v));
+                    let direct = radiance * Vec3::new(0.3, 0.6, 0.9);
+                    let sample = FilmSample {
+                        radiance,
+                        albedo: Vec3::new(0.1, 0.2, 0.3) * s as f32,
+                        normal: Vec3::new(0.0, 1.0, -(s as f32)).normalize(),
+                        depth: hit.then_some(1.0 + v),
+                        direct,
+                        indirect: radiance - direct,
+                    };
+                    let reservoirs = ReservoirAovs {
+                        m: (1 + s) as f32,
+                        w: 0.5 * v,
+                        light: Some(x + y),
+                        gi_m: (2 + x) as f32,
+                        gi_w: 1.0 / (1.0 + v),
+                    };
+                    film.add_reservoir_sample(x, y, &sample, &reservoirs);
                 }
             }
         }
@@ -211,6 +220,28 @@ mod tests {
         }
         let depth = &image.channel("depth.Z").unwrap().data;
         assert_eq!(depth[14], f32::INFINITY, "escaped pixel depth");
+        // The split and GI layers hold values (so the bit comparison above is not of zeros).
+        let plane = |name: &str| image.channel(name).unwrap().data.clone();
+        for name in ["direct.B", "indirect.R", "restir.gi.M", "restir.gi.W"] {
+            assert!(
+                plane(name).iter().all(|&v| v > 0.0),
+                "{name}: {:?}",
+                plane(name)
+            );
+        }
+        for c in ["R", "G", "B"] {
+            for (i, ((d, ind), r)) in plane(&format!("direct.{c}"))
+                .iter()
+                .zip(plane(&format!("indirect.{c}")))
+                .zip(plane(c))
+                .enumerate()
+            {
+                assert!(
+                    (d + ind - r).abs() <= 1e-5 * r,
+                    "pixel {i} {c}: {d} + {ind} != {r}"
+                );
+            }
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

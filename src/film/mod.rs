@@ -19,7 +19,7 @@ mod exr_io;
 mod image;
 mod png_io;
 
-pub use accum::{Film, FilmRow, FilmSample, Pixel};
+pub use accum::{Film, FilmRow, FilmSample, Pixel, ReservoirAovs};
 pub use aov::{Aov, AovSet};
 pub use compare::{rel_mse, rmse, REL_MSE_EPSILON};
 pub use exr_io::{read_exr_rgb, write_exr};
@@ -31,8 +31,11 @@ use std::path::PathBuf;
 /// Everything that can go wrong in the film module.
 #[derive(Debug, thiserror::Error)]
 pub enum FilmError {
-    /// An AOV name that is not one of `albedo`, `normal`, `depth`, `m`, `w`, `light`.
-    #[error("unknown AOV `{name}` (expected a comma-separated list of: albedo, normal, depth, m, w, light)")]
+    /// An AOV name that is not one of [`Aov::name`]'s.
+    #[error(
+        "unknown AOV `{name}` (expected a comma-separated list of: {})",
+        aov::names_list()
+    )]
     UnknownAov {
         /// The name as given.
         name: String,

@@ -6,7 +6,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::film::{Film, FilmSample};
+use crate::film::{Film, FilmSample, ReservoirAovs};
 use crate::integrators::gbuffer::GBufferTexel;
 use crate::world::World;
 
@@ -42,14 +42,22 @@ pub(crate) fn pass(
                     albedo: texel.albedo,
                     normal: texel.normal,
                     depth: texel.hit.then_some(texel.depth),
+                    direct: Vec3::ZERO,
+                    indirect: Vec3::ZERO,
                 };
                 // The ReSTIR AOVs: the final reservoir, its light only when it is usable.
                 let light = r
                     .light_point()
                     .filter(|_| r.reservoir.big_w > 0.0)
                     .map(|y| y.light);
-                let (m, big_w) = (r.reservoir.m, r.reservoir.big_w);
-                row.add_reservoir_sample(x as u32, &sample, m, big_w, light);
+                let reservoirs = ReservoirAovs {
+                    m: r.reservoir.m,
+                    w: r.reservoir.big_w,
+                    light,
+                    gi_m: 0.0,
+                    gi_w: 0.0,
+                };
+                row.add_reservoir_sample(x as u32, &sample, &reservoirs);
             }
             vis
         })
