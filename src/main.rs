@@ -10,6 +10,7 @@ use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use restir::film::{self, AovSet, Image};
 use restir::integrators::{
     self, Budget, IntegratorSettings, PathSettings, RenderSettings, RestirDiSettings,
+    RestirGiSettings, RestirSettings,
 };
 use restir::lights::LightSamplerKind;
 use restir::scene::{self, Scene};
@@ -50,6 +51,8 @@ enum IntegratorName {
     Path,
     /// ReSTIR DI: direct lighting by spatiotemporal reservoir resampling.
     RestirDi,
+    /// ReSTIR DI for the direct light and ReSTIR GI for the indirect light: the complete image.
+    Restir,
 }
 
 #[derive(Args)]
@@ -109,71 +112,113 @@ struct RenderArgs {
     reference: Option<PathBuf>,
 }
 
-/// Declares [`RestirArgs`], the ReSTIR DI flags shared by `render` and `bench`, from one list of
-/// `RestirDiSettings` fields: each flag is `Option<T>` (so that [`RestirArgs::overlay`] keeps
-/// the base settings' value when it is not given), and its help's `[default: ...]` is written
-/// at start-up from `RestirDiSettings::default()` ([`with_library_defaults`]), never by hand.
-macro_rules! restir_args {
-    ($($(#[doc = $doc:literal])* $field:ident: $ty:ty,)*) => {
-        /// The ReSTIR DI flags (see [`restir_args`]).
+/// Declares a struct of flags from one list of a settings struct's fields (`flag => field:
+/// type`): each flag is `Option<T>`, so that `apply` keeps the base settings' value when it is
+/// not given, and its help's `[default: ...]` is written at start-up from the settings'
+/// `Default` ([`with_library_defaults`]), never by hand.
+macro_rules! settings_args {
+    ($name:ident for $settings:ident {
+        $($(#[doc = $doc:literal])* $flag:ident => $field:ident: $ty:ty,)*
+    }) => {
         #[derive(Args, Debug, Default, PartialEq)]
-        struct RestirArgs {
-            $($(#[doc = $doc])* #[arg(long)] $field: Option<$ty>,)*
-            /// ReSTIR DI: no temporal reuse (the same as --temporal false).
-            #[arg(long, conflicts_with = "temporal")]
-            no_temporal: bool,
+        struct $name {
+            $($(#[doc = $doc])* #[arg(long)] $flag: Option<$ty>,)*
         }
 
-        impl RestirArgs {
+        impl $name {
             /// `base` with every given flag applied.
-            fn overlay(&self, base: RestirDiSettings) -> RestirDiSettings {
-                let mut s = RestirDiSettings {
-                    $($field: self.$field.clone().unwrap_or(base.$field),)*
+            fn apply(&self, base: $settings) -> $settings {
+                $settings {
+                    $($field: self.$flag.clone().unwrap_or(base.$field),)*
                     ..base
-                };
-                s.temporal &= !self.no_temporal;
-                s
+                }
             }
 
             /// Each flag's id and the library's default value, as its help shows it.
             fn library_defaults() -> Vec<(&'static str, String)> {
-                let d = RestirDiSettings::default();
-                vec![$((stringify!($field), d.$field.to_string()),)*]
+                let d = $settings::default();
+                vec![$((stringify!($flag), d.$field.to_string()),)*]
             }
         }
     };
 }
 
-restir_args! {
+settings_args! { DiArgs for RestirDiSettings {
     /// ReSTIR DI: initial light candidates per pixel.
-    candidates: u32,
+    candidates => candidates: u32,
     /// ReSTIR DI: initial BSDF candidates per pixel.
-    bsdf_candidates: u32,
+    bsdf_candidates => bsdf_candidates: u32,
     /// ReSTIR DI: shadow-test the initial sample (true/false; BSDF candidates imply it).
-    visibility_reuse: bool,
+    visibility_reuse => visibility_reuse: bool,
     /// ReSTIR DI: temporal reuse (true/false).
-    temporal: bool,
+    temporal => temporal: bool,
     /// ReSTIR DI: cap of the history's confidence in multiples of the current.
-    m_cap: f32,
+    m_cap => m_cap: f32,
     /// ReSTIR DI: spatial neighbours per pass.
-    spatial_samples: u32,
+    spatial_samples => spatial_samples: u32,
     /// ReSTIR DI: spatial reuse radius in pixels.
-    radius: f32,
+    radius => radius: f32,
     /// ReSTIR DI: spatial reuse passes.
-    spatial_passes: u32,
+    spatial_passes => spatial_passes: u32,
     /// ReSTIR DI: MIS weights of reuse: none, talbot or pairwise.
-    bias_correction: integrators::BiasCorrection,
+    bias_correction => bias_correction: integrators::BiasCorrection,
     /// ReSTIR DI: reuse shadow-ray results of unchanged samples (biased; see the README).
-    visibility_cache: bool,
+    visibility_cache => visibility_cache: bool,
     /// ReSTIR DI: draw light candidates from tiles of light points presampled each iteration
     /// (true/false).
-    light_tiles: bool,
+    light_tiles => light_tiles: bool,
+}}
+
+settings_args! { GiArgs for RestirGiSettings {
+    /// ReSTIR GI: temporal reuse (true/false).
+    gi_temporal => temporal: bool,
+    /// ReSTIR GI: cap of the history's confidence in multiples of the current.
+    gi_m_cap => m_cap: f32,
+    /// ReSTIR GI: spatial neighbours per pass.
+    gi_spatial_samples => spatial_samples: u32,
+    /// ReSTIR GI: spatial reuse radius in pixels.
+    gi_radius => radius: f32,
+    /// ReSTIR GI: spatial reuse passes.
+    gi_spatial_passes => spatial_passes: u32,
+    /// ReSTIR GI: MIS weights of reuse: none, talbot or pairwise.
+    gi_bias_correction => bias_correction: integrators::BiasCorrection,
+}}
+
+/// The ReSTIR flags shared by `render` and `bench`: DI's, `--no-temporal`, and GI's.
+#[derive(Args, Debug, Default, PartialEq)]
+struct RestirArgs {
+    #[command(flatten)]
+    di: DiArgs,
+    /// ReSTIR DI: no temporal reuse (the same as --temporal false).
+    #[arg(long, conflicts_with = "temporal")]
+    no_temporal: bool,
+    #[command(flatten)]
+    gi: GiArgs,
 }
 
 impl RestirArgs {
     /// True when any ReSTIR DI flag was given.
     fn any(&self) -> bool {
-        *self != RestirArgs::default()
+        self.di != DiArgs::default() || self.no_temporal
+    }
+
+    /// True when any ReSTIR GI flag was given.
+    fn any_gi(&self) -> bool {
+        self.gi != GiArgs::default()
+    }
+
+    /// `base` with every given DI flag applied.
+    fn overlay(&self, base: RestirDiSettings) -> RestirDiSettings {
+        let mut s = self.di.apply(base);
+        s.temporal &= !self.no_temporal;
+        s
+    }
+
+    /// Each DI and GI flag's id and the library's default value, as its help shows it.
+    fn library_defaults() -> Vec<(&'static str, String)> {
+        let mut table = DiArgs::library_defaults();
+        table.extend(GiArgs::library_defaults());
+        table
     }
 }
 
@@ -288,8 +333,11 @@ fn quoted_command_line() -> String {
 /// The benchmark settings of `restir bench` with `args`.
 fn bench_settings(args: &BenchArgs) -> Result<bench::BenchSettings> {
     use bench::BenchSettings;
-    if args.restir.bias_correction.is_some() {
+    if args.restir.di.bias_correction.is_some() {
         bail!("--bias-correction does not apply to bench: the ReSTIR rows are one per bias correction (none, talbot, pairwise)");
+    }
+    if args.restir.any_gi() {
+        bail!("the ReSTIR GI options do not apply to bench's many-light rows (direct light only)");
     }
     let d = BenchSettings::default();
     let settings = BenchSettings {
@@ -376,31 +424,53 @@ fn png_path(exr: &Path) -> PathBuf {
 /// The integrator and its settings that `restir render`'s flags ask for: the library's
 /// defaults, with each given flag applied.
 fn integrator_settings(args: &RenderArgs) -> Result<IntegratorSettings> {
+    let light_sampler = args.light_sampler;
     Ok(match args.integrator {
         IntegratorName::Path => {
-            if args.restir.any() {
-                bail!("ReSTIR options need --integrator restir-di");
+            if args.restir.any() || args.restir.any_gi() {
+                bail!("ReSTIR options need --integrator restir or restir-di");
             }
             let d = PathSettings::default();
             IntegratorSettings::Path(PathSettings {
                 max_depth: args.max_depth.unwrap_or(d.max_depth),
-                light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
+                light_sampler: light_sampler.unwrap_or(d.light_sampler),
                 ..d
             })
         }
         IntegratorName::RestirDi => {
             if args.max_depth.is_some() {
-                bail!("--max-depth applies to the path tracer; ReSTIR DI is direct lighting only");
+                bail!("--max-depth applies to the path tracer and restir; ReSTIR DI is direct lighting only");
             }
-            let d = RestirDiSettings::default();
-            let r = args.restir.overlay(RestirDiSettings {
-                light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
+            if args.restir.any_gi() {
+                bail!("ReSTIR GI options need --integrator restir");
+            }
+            IntegratorSettings::RestirDi(di_settings(args)?)
+        }
+        IntegratorName::Restir => {
+            let d = RestirGiSettings::default();
+            let gi = args.restir.gi.apply(RestirGiSettings {
+                max_depth: args.max_depth.unwrap_or(d.max_depth),
+                light_sampler: light_sampler.unwrap_or(d.light_sampler),
                 ..d
             });
-            r.validate()?;
-            IntegratorSettings::RestirDi(r)
+            gi.validate()?;
+            IntegratorSettings::Restir(RestirSettings {
+                di: di_settings(args)?,
+                gi,
+            })
         }
     })
+}
+
+/// The ReSTIR DI settings `restir render`'s flags ask for.
+fn di_settings(args: &RenderArgs) -> Result<RestirDiSettings> {
+    let d = RestirDiSettings::default();
+    let r = args.restir.overlay(RestirDiSettings {
+        light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
+        ..d
+    });
+    r.validate()?;
+    Ok(r)
 }
 
 /// The budget `--spp` or `--time` asks for.

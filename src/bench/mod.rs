@@ -471,7 +471,7 @@ mod tests {
         assert_eq!(s.methods(), Method::ALL.to_vec());
         let restir_of = |m: Method| match m.integrator(&base) {
             IntegratorSettings::RestirDi(r) => r,
-            IntegratorSettings::Path(p) => panic!("{m}: expected ReSTIR DI, got {p:?}"),
+            other => panic!("{m}: expected ReSTIR DI, got {other:?}"),
         };
         assert_eq!(
             restir_of(Method::Ris),

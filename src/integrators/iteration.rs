@@ -53,3 +53,20 @@ pub trait Iterate {
     /// pool; returns the rays it traced.
     fn iterate(&mut self, view: &View<'_>, iteration: u32, film: &mut Film) -> u64;
 }
+
+/// Times consecutive passes of one iteration (one `Instant` pair per pass, never per pixel).
+pub(crate) struct PassClock(std::time::Instant);
+
+impl PassClock {
+    /// Starts timing the first pass.
+    pub fn start() -> Self {
+        PassClock(std::time::Instant::now())
+    }
+
+    /// Adds the time since the previous lap to `seconds` and starts the next pass.
+    pub fn lap(&mut self, seconds: &mut f64) {
+        let now = std::time::Instant::now();
+        *seconds += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
+}

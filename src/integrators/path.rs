@@ -65,28 +65,58 @@ impl<'w> PathTracer<'w> {
         }
     }
 
+    /// The settings in use.
+    pub fn settings(&self) -> &PathSettings {
+        &self.settings
+    }
+
+    /// The light sampler of next-event estimation.
+    pub(crate) fn light_sampler(&self) -> &dyn LightSampler {
+        &*self.sampler
+    }
+
     /// The radiance arriving along `ray` (a camera ray), estimated with one path.
     pub fn li(&self, camera_ray: Ray, rng: &mut Rng) -> PathResult {
+        let mut sample = FilmSample::new(Vec3::ZERO);
+        let traced = self.trace(PathState::camera(camera_ray), rng, Some(&mut sample));
+        sample.radiance = traced.radiance;
+        sample.direct = traced.direct;
+        sample.indirect = traced.indirect();
+        PathResult {
+            sample,
+            rays: traced.rays,
+        }
+    }
+
+    /// Continues a path from `state` to the maximum depth. Light reaching the first vertex
+    /// directly (emission seen at depth 0 or 1, next-event estimation at the first vertex) is
+    /// `direct`, the rest `indirect`. `first_hit` receives the first-hit AOVs when the state is
+    /// a camera ray's.
+    pub(crate) fn trace(
+        &self,
+        state: PathState,
+        rng: &mut Rng,
+        mut first_hit: Option<&mut FilmSample>,
+    ) -> Traced {
         let world = self.world;
         let scene = &world.scene;
-        let mut sample = FilmSample::new(Vec3::ZERO);
-        let mut rays = 0u64;
-        let mut l = Vec3::ZERO;
-        let mut beta = Vec3::ONE;
-        let mut ray = camera_ray;
-        // Solid-angle pdf of the BSDF sample that produced `ray` and where it left from.
-        let mut prev_pdf_bsdf = 0.0f32;
-        let mut prev_p = ray.origin;
-        let mut depth = 0u32;
+        let mut out = Traced::default();
+        let PathState {
+            mut ray,
+            mut depth,
+            mut beta,
+            mut prev_pdf_bsdf,
+            mut prev_p,
+        } = state;
         loop {
-            rays += 1;
+            out.rays += 1;
             let Some(hit) = world.intersect(&ray) else {
                 break;
             };
             let si = world.surface(&ray, &hit);
             let wo = -ray.dir.normalize();
             let material = &scene.materials[si.material as usize];
-            if depth == 0 {
+            if let Some(sample) = first_hit.take() {
                 sample.depth = Some(hit.t * ray.dir.length());
                 sample.normal = si.ns;
                 sample.albedo = material.resolve(&scene.textures, &si.uvs).base_color;
@@ -104,11 +134,11 @@ impl<'w> PathTracer<'w> {
                                 * world.lights.pdf_li_solid_angle(light, prev_p, &point);
                             power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
                         };
-                        l += beta * le * weight;
+                        out.add(depth <= 1, beta * le * weight);
                     }
                 }
             }
-            if depth == self.settings.max_depth {
+            if depth >= self.settings.max_depth {
                 break;
             }
             depth += 1;
@@ -129,7 +159,7 @@ impl<'w> PathTracer<'w> {
                         Vec3::ZERO
                     };
                     if f != Vec3::ZERO {
-                        rays += 1;
+                        out.rays += 1;
                         let unoccluded = world.light_visible(si.p, ng, &ls.point, ls.wi, ls.dist);
                         if unoccluded {
                             let pdf_light = chosen.pmf * ls.pdf_solid_angle;
@@ -138,7 +168,7 @@ impl<'w> PathTracer<'w> {
                             } else {
                                 power_heuristic(1, pdf_light, 1, bsdf.pdf_solid_angle(wo, wi))
                             };
-                            l += beta * f * ls.li * (weight / pdf_light);
+                            out.add(depth == 1, beta * f * ls.li * (weight / pdf_light));
                         }
                     }
                 }
@@ -170,8 +200,61 @@ impl<'w> PathTracer<'w> {
                 beta /= 1.0 - q;
             }
         }
-        sample.radiance = l;
-        PathResult { sample, rays }
+        out
+    }
+}
+
+/// Where a path stands before it traces `ray`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PathState {
+    /// The next ray.
+    pub ray: Ray,
+    /// Bounces before the vertex `ray` finds (0 for a camera ray).
+    pub depth: u32,
+    /// Path throughput up to the ray's origin.
+    pub beta: Vec3,
+    /// Solid-angle density of the direction sampling that produced `ray` (the MIS weight of the
+    /// emission it hits); unused at depth 0.
+    pub prev_pdf_bsdf: f32,
+    /// Where `ray` left from.
+    pub prev_p: Vec3,
+}
+
+impl PathState {
+    /// A camera ray's path.
+    pub fn camera(ray: Ray) -> Self {
+        PathState {
+            ray,
+            depth: 0,
+            beta: Vec3::ONE,
+            prev_pdf_bsdf: 0.0,
+            prev_p: ray.origin,
+        }
+    }
+}
+
+/// What [`PathTracer::trace`] returns.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Traced {
+    /// All the light the path carries.
+    pub radiance: Vec3,
+    /// The part of it that reached the path's first vertex directly.
+    pub direct: Vec3,
+    /// Rays traced (closest-hit and shadow).
+    pub rays: u64,
+}
+
+impl Traced {
+    fn add(&mut self, direct: bool, l: Vec3) {
+        self.radiance += l;
+        if direct {
+            self.direct += l;
+        }
+    }
+
+    /// The light that bounced at least once more than the direct light.
+    pub fn indirect(&self) -> Vec3 {
+        self.radiance - self.direct
     }
 }
 

@@ -10,7 +10,9 @@ use std::time::Instant;
 use super::iteration::{Iterate, View};
 use super::path::{PathSettings, PathTracer};
 use super::pool::RenderPool;
-use super::restir_di::{RestirDi, RestirDiError, RestirDiSettings, RestirDiStats};
+use super::restir::{Restir, RestirError};
+use super::restir_di::{RestirDiSettings, RestirDiStats};
+use super::restir_gi::{RestirGiSettings, RestirGiStats};
 use crate::film::{AovSet, Film, FilmError, Image};
 use crate::scene::Camera;
 use crate::world::World;
@@ -31,6 +33,17 @@ pub enum IntegratorSettings {
     Path(PathSettings),
     /// ReSTIR DI (direct lighting by spatiotemporal reservoir resampling).
     RestirDi(RestirDiSettings),
+    /// ReSTIR DI for the direct light and ReSTIR GI for the indirect light: the complete image.
+    Restir(RestirSettings),
+}
+
+/// The settings of `--integrator restir`: ReSTIR DI's and ReSTIR GI's.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RestirSettings {
+    /// Direct light at the primary hits.
+    pub di: RestirDiSettings,
+    /// Indirect light.
+    pub gi: RestirGiSettings,
 }
 
 impl Default for IntegratorSettings {
@@ -126,9 +139,9 @@ pub enum RenderError {
     /// AOVs the chosen integrator cannot produce.
     #[error("{0}")]
     Aovs(String),
-    /// ReSTIR DI settings out of range.
+    /// ReSTIR settings out of range.
     #[error("{0}")]
-    RestirDi(#[from] RestirDiError),
+    Restir(#[from] RestirError),
     /// A budget of zero samples or a non-positive time.
     #[error("invalid budget: {0}")]
     Budget(String),
@@ -140,8 +153,10 @@ pub struct RenderOutput {
     pub image: Image,
     /// Counters.
     pub stats: RenderStats,
-    /// ReSTIR DI's own counters (rays per stage) when that integrator rendered, else `None`.
+    /// ReSTIR DI's own counters (rays per stage) when a ReSTIR integrator rendered.
     pub restir_di: Option<RestirDiStats>,
+    /// ReSTIR GI's own counters when `restir` rendered.
+    pub restir_gi: Option<RestirGiStats>,
 }
 
 /// Renders `world` as `settings` say, on a pool of `settings.threads` threads started for this
@@ -173,8 +188,13 @@ pub fn render_on(
         Ok(match &settings.integrator {
             IntegratorSettings::Path(p) => Built::Path(PathTracer::new(world, p.clone())),
             IntegratorSettings::RestirDi(r) => {
-                Built::RestirDi(Box::new(RestirDi::new(world, r.clone())?))
+                Built::Restir(Box::new(Restir::new(world, r.clone(), None)?))
             }
+            IntegratorSettings::Restir(r) => Built::Restir(Box::new(Restir::new(
+                world,
+                r.di.clone(),
+                Some(r.gi.clone()),
+            )?)),
         })
     })?;
     let view = settings.view();
@@ -210,24 +230,28 @@ pub fn render_on(
         image: film.image(),
         stats,
         restir_di: match &integrator {
-            Built::RestirDi(r) => Some(r.stats()),
+            Built::Restir(r) => Some(r.di().stats()),
+            Built::Path(_) => None,
+        },
+        restir_gi: match &integrator {
+            Built::Restir(r) => r.gi().map(|g| g.stats()),
             Built::Path(_) => None,
         },
     })
 }
 
-/// The integrator a render built, held concretely so that ReSTIR DI's counters can be read
-/// after the loop.
+/// The integrator a render built, held concretely so that ReSTIR's counters can be read after
+/// the loop.
 enum Built<'w> {
     Path(PathTracer<'w>),
-    RestirDi(Box<RestirDi<'w>>),
+    Restir(Box<Restir<'w>>),
 }
 
 impl Built<'_> {
     fn as_iterate(&mut self) -> &mut (dyn Iterate + Send) {
         match self {
             Built::Path(p) => p,
-            Built::RestirDi(r) => r.as_mut(),
+            Built::Restir(r) => r.as_mut(),
         }
     }
 }
@@ -245,7 +269,15 @@ fn check(settings: &RenderSettings) -> Result<(), RenderError> {
         && !settings.aovs.needing_reservoirs().is_empty()
     {
         return Err(RenderError::Aovs(
-            "the reservoir AOVs (M, W, light) need the ReSTIR DI integrator".into(),
+            "the reservoir AOVs (M, W, light) need a ReSTIR integrator (restir-di or restir)"
+                .into(),
+        ));
+    }
+    if !matches!(settings.integrator, IntegratorSettings::Restir(_))
+        && !settings.aovs.needing_gi().is_empty()
+    {
+        return Err(RenderError::Aovs(
+            "the ReSTIR GI AOVs (gi.m, gi.w) need the restir integrator".into(),
         ));
     }
     Ok(())
@@ -275,11 +307,17 @@ mod tests {
         let path = IntegratorSettings::default();
         let s = settings(&world, AovSet::RESTIR, path.clone());
         let err = render(&world, &s, &mut |_| true).err().expect("an error");
-        assert!(err.to_string().contains("ReSTIR DI"), "{err}");
+        assert!(err.to_string().contains("ReSTIR integrator"), "{err}");
         let s = settings(&world, AovSet::SURFACE, path);
         assert!(render(&world, &s, &mut |_| true).is_ok());
-        let restir = IntegratorSettings::RestirDi(Default::default());
-        let s = settings(&world, AovSet::RESTIR, restir);
+        let di = IntegratorSettings::RestirDi(Default::default());
+        let s = settings(&world, AovSet::RESTIR, di.clone());
+        let err = render(&world, &s, &mut |_| true).err().expect("an error");
+        assert!(err.to_string().contains("GI AOVs"), "{err}");
+        let s = settings(&world, AovSet::RESTIR.difference(AovSet::GI), di);
+        assert!(render(&world, &s, &mut |_| true).is_ok());
+        let restir = IntegratorSettings::Restir(Default::default());
+        let s = settings(&world, AovSet::ALL, restir);
         assert!(render(&world, &s, &mut |_| true).is_ok());
     }
 

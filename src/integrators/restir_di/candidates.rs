@@ -26,10 +26,10 @@ use crate::materials::Bsdf;
 use crate::sampling::Rng;
 use crate::world::{offset_origin, World};
 
-use super::domain::Domain;
 use super::light_tiles::{choose_run_start, presample, run_entry, LightTiles, PresampledLight};
 use super::shift::{DiReservoir, DiSample};
 use super::{RestirDiSettings, STAGE_CANDIDATES};
+use crate::integrators::domain::Domain;
 
 /// Stage 2 over the image: presamples this iteration's light tiles (unless `light_tiles` is
 /// off) and fills `out` with every pixel's initial reservoir (empty where the camera ray
@@ -126,7 +126,7 @@ pub(crate) fn initial_reservoir(
                 } else {
                     0.0
                 };
-                (super::domain::target_of(c.f), p_bsdf)
+                (crate::integrators::domain::target_of(c.f), p_bsdf)
             }
             None => (0.0, 0.0),
         };
@@ -155,7 +155,7 @@ pub(crate) fn initial_reservoir(
                 r.m += 1.0;
                 continue;
             };
-            let p_hat = super::domain::target_of(c.f);
+            let p_hat = crate::integrators::domain::target_of(c.f);
             let p_light = sampler.pmf(point.light) * lights.pdf_area(point.light);
             let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);

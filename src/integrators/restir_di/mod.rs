@@ -1,10 +1,12 @@
 //! ReSTIR DI (Bitterli et al. 2020): direct lighting by spatiotemporal reservoir resampling, in
 //! the GRIS formulation (Lin et al. 2022) that docs/restir.md sets out.
 //!
-//! One iteration ("frame") at a fixed or moving camera runs, each stage in its own file
-//! ([`RestirDi::iterate`] reads like this list):
-//! 1. [`gbuffer`](crate::integrators::gbuffer) and `domain`: one jittered primary hit per
-//!    pixel, the emission seen by the camera, and the pixel's shading domain;
+//! One iteration ("frame") at a fixed or moving camera runs, each stage in its own file. The
+//! ReSTIR driver ([`crate::integrators::restir`]) runs stage 1 for every variant;
+//! [`RestirDi::resample`] runs stages 2–5 and [`RestirDi::shade`] stage 6:
+//! 1. [`gbuffer`](crate::integrators::gbuffer) and [`domain`](crate::integrators::domain): one
+//!    jittered primary hit per pixel, the emission seen by the camera, and the pixel's shading
+//!    domain;
 //! 2. `light_tiles` and `candidates`: `candidates` light samples (and optionally
 //!    `bsdf_candidates`) per pixel, RIS with the unshadowed target p̂ = luminance(f_s · L_e · G);
 //!    light candidates come from presampled tiles of light points (`light_tiles`) unless
@@ -63,28 +65,28 @@
 //! 1.15x better (32k lights, 3 seeds, 3 s each).
 
 mod candidates;
-mod domain;
 mod light_tiles;
 mod settings;
 mod shade;
 mod shift;
 mod stats;
+mod target;
 mod visibility;
 
 #[cfg(test)]
 mod tests;
 
-use crate::film::Film;
+use glam::Vec3;
+
 use crate::lights::LightSampler;
 use crate::world::World;
 
-use super::gbuffer;
-use super::iteration::{Iterate, View};
-use super::reuse::frame::Frames;
+use super::domain::Domain;
+use super::iteration::PassClock;
+use super::iteration::View;
+use super::reuse::frame::{Reservoirs, Surfaces};
 use super::reuse::ReuseParams;
-use domain::Domain;
 use light_tiles::LightTiles;
-use stats::PassClock;
 use visibility::{CacheEntry, CachePolicy};
 
 pub use settings::{RestirDiError, RestirDiSettings};
@@ -97,13 +99,14 @@ const STAGE_TEMPORAL: u64 = 2;
 const STAGE_SPATIAL: u64 = 3;
 const STAGE_TILES: u64 = 4;
 
-/// The ReSTIR DI integrator over one [`World`], holding the per-pixel state across iterations.
+/// ReSTIR DI over one [`World`]: its settings and the per-pixel state it keeps across
+/// iterations (the surfaces it shades are the driver's).
 pub struct RestirDi<'w> {
     world: &'w World,
     settings: RestirDiSettings,
     reuse: ReuseParams,
     sampler: Box<dyn LightSampler>,
-    frames: Frames<Domain, DiSample>,
+    reservoirs: Reservoirs<DiSample>,
     cache: Vec<CacheEntry>,
     tiles: LightTiles,
     stats: RestirDiStats,
@@ -120,7 +123,7 @@ impl<'w> RestirDi<'w> {
             reuse: settings.reuse_params(),
             settings,
             sampler,
-            frames: Frames::default(),
+            reservoirs: Reservoirs::default(),
             cache: Vec::new(),
             tiles: LightTiles::default(),
             stats: RestirDiStats::default(),
@@ -138,14 +141,24 @@ impl<'w> RestirDi<'w> {
         self.stats
     }
 
+    /// Counters the driver keeps for DI (the G-buffer's rays and time, shading's time).
+    pub(crate) fn stats_mut(&mut self) -> &mut RestirDiStats {
+        &mut self.stats
+    }
+
     /// The final reservoirs of the last iteration, row-major.
     pub fn final_reservoirs(&self) -> &[DiReservoir] {
-        &self.frames.previous.reservoirs
+        &self.reservoirs.previous
+    }
+
+    /// This iteration's reservoirs (after [`Self::resample`], the ones shading uses).
+    pub(crate) fn current_reservoirs(&self) -> &[DiReservoir] {
+        &self.reservoirs.current
     }
 
     /// Corrupts the MIS weights of reuse (the unbiasedness tests' negative control).
     #[cfg(test)]
-    fn set_fault(&mut self, fault: super::reuse::mis::MisFault) {
+    pub(crate) fn set_fault(&mut self, fault: super::reuse::mis::MisFault) {
         self.reuse.fault = fault;
     }
 
@@ -157,26 +170,29 @@ impl<'w> RestirDi<'w> {
             max_offset: self.settings.visibility_cache_max_offset,
         }
     }
-}
 
-impl Iterate for RestirDi<'_> {
-    fn iterate(&mut self, view: &View<'_>, iteration: u32, film: &mut Film) -> u64 {
-        let rays_before = self.stats.rays();
-        if self.frames.resize(view.width, view.height) {
-            self.cache = vec![CacheEntry::default(); view.pixels()];
+    /// Stages 2–5 of one iteration on the driver's `surfaces` (stage 1 done). Returns the rays
+    /// traced.
+    pub(crate) fn resample(
+        &mut self,
+        surfaces: &Surfaces<Domain>,
+        view: &View<'_>,
+        iteration: u32,
+    ) -> u64 {
+        let pixels = view.pixels();
+        if self.reservoirs.current.len() != pixels || !surfaces.has_history() {
+            // A new size (or the first iteration): no history.
+            self.reservoirs.resize(pixels);
+            self.cache = vec![CacheEntry::default(); pixels];
         }
+        let rays_before = self.stats.rays();
         let (world, settings, reuse) = (self.world, &self.settings, &self.reuse);
         let technique = shift::DiShift { world };
         let policy = self.cache_policy(iteration);
-        let (stats, frames) = (&mut self.stats, &mut self.frames);
+        let (stats, reservoirs) = (&mut self.stats, &mut self.reservoirs);
         let seconds = &mut stats.pass_seconds;
+        let current = &surfaces.current;
         let mut clock = PassClock::start();
-
-        // 1. Primary hits and their shading domains.
-        let current = &mut frames.current;
-        stats.primary_rays += gbuffer::build(world, view, iteration, &mut current.gbuffer);
-        domain::build(world, &current.gbuffer, &mut current.domains);
-        clock.lap(&mut seconds.gbuffer);
 
         // 2. Initial candidates (RIS).
         stats.bsdf_candidate_rays += candidates::pass(
@@ -187,7 +203,7 @@ impl Iterate for RestirDi<'_> {
             &current.domains,
             view,
             iteration,
-            &mut current.reservoirs,
+            &mut reservoirs.current,
         );
         clock.lap(&mut seconds.initial_candidates);
 
@@ -198,7 +214,7 @@ impl Iterate for RestirDi<'_> {
                 view.width,
                 &current.gbuffer,
                 &current.domains,
-                &mut current.reservoirs,
+                &mut reservoirs.current,
                 &mut self.cache,
                 &policy,
             );
@@ -209,36 +225,49 @@ impl Iterate for RestirDi<'_> {
 
         // 4. Temporal reuse.
         if settings.temporal {
-            stats.mis_shadow_rays += frames.temporal_pass(&technique, reuse, view, iteration);
+            stats.mis_shadow_rays +=
+                reservoirs.temporal_pass(surfaces, &technique, reuse, view, iteration);
         }
         clock.lap(&mut seconds.temporal);
 
         // 5. Spatial reuse.
         if settings.spatial_samples > 0 {
             for pass in 0..settings.spatial_passes {
-                stats.mis_shadow_rays +=
-                    frames.spatial_pass(&technique, reuse, view.seed, iteration, pass);
+                stats.mis_shadow_rays += reservoirs
+                    .spatial_pass(surfaces, &technique, reuse, view.seed, iteration, pass);
             }
         }
         clock.lap(&mut seconds.spatial);
+        stats.rays() - rays_before
+    }
 
-        // 6. Shading.
-        let current = &frames.current;
+    /// Stage 6: every pixel's direct light, emission seen by the camera included, into
+    /// `direct` (row-major). Returns the rays traced.
+    pub(crate) fn shade(
+        &mut self,
+        surfaces: &Surfaces<Domain>,
+        iteration: u32,
+        direct: &mut [Vec3],
+    ) -> u64 {
+        let policy = self.cache_policy(iteration);
+        let current = &surfaces.current;
         let vis = shade::pass(
-            world,
+            self.world,
+            surfaces.width(),
             &current.gbuffer,
             &current.domains,
-            &current.reservoirs,
+            &self.reservoirs.current,
             &mut self.cache,
             &policy,
-            film,
+            direct,
         );
-        stats.shading_rays += vis.rays;
-        stats.cache_saved_rays += vis.saved;
-        clock.lap(&mut seconds.shading);
+        self.stats.shading_rays += vis.rays;
+        self.stats.cache_saved_rays += vis.saved;
+        vis.rays
+    }
 
-        // This iteration's buffers become the next one's history.
-        frames.advance(view.camera);
-        stats.rays() - rays_before
+    /// Ends an iteration: its final reservoirs become the history.
+    pub(crate) fn advance(&mut self) {
+        self.reservoirs.advance();
     }
 }

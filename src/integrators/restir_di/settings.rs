@@ -1,7 +1,7 @@
 //! The settings of ReSTIR DI: one struct, its defaults stated once (in [`Default`]), and the
 //! check of every range ([`RestirDiSettings::validate`]).
 
-use crate::integrators::reuse::{BiasCorrection, ReuseParams, MAX_SPATIAL_SAMPLES};
+use crate::integrators::reuse::{BiasCorrection, ReuseParams};
 use crate::lights::LightSamplerKind;
 
 /// Errors of the ReSTIR DI settings.
@@ -34,7 +34,8 @@ pub struct RestirDiSettings {
     pub temporal: bool,
     /// Cap of the history's confidence, in multiples of the current one.
     pub m_cap: f32,
-    /// Spatial neighbours per pass (K, at most [`MAX_SPATIAL_SAMPLES`]).
+    /// Spatial neighbours per pass (K, at most
+    /// [`MAX_SPATIAL_SAMPLES`](crate::integrators::reuse::MAX_SPATIAL_SAMPLES)).
     pub spatial_samples: u32,
     /// Radius of the neighbour disk in pixels.
     pub radius: f32,
@@ -102,30 +103,9 @@ impl RestirDiSettings {
             // BSDF candidates alone never find punctual lights, which every target includes.
             return bad("at least one light candidate is needed (BSDF candidates cannot sample punctual lights)".into());
         }
-        if self.spatial_samples > MAX_SPATIAL_SAMPLES {
-            return bad(format!(
-                "spatial samples {} exceed the maximum {MAX_SPATIAL_SAMPLES}",
-                self.spatial_samples
-            ));
-        }
-        if !(self.m_cap > 0.0 && self.m_cap.is_finite()) {
-            return bad(format!("m_cap {} must be positive", self.m_cap));
-        }
-        if !(self.radius >= 0.0 && self.radius.is_finite()) {
-            return bad(format!("radius {} must be non-negative", self.radius));
-        }
-        if !(-1.0..=1.0).contains(&self.normal_threshold) {
-            return bad(format!(
-                "normal threshold {} outside [-1, 1]",
-                self.normal_threshold
-            ));
-        }
-        if self.depth_threshold < 0.0 || self.depth_threshold.is_nan() {
-            return bad(format!(
-                "depth threshold {} is negative",
-                self.depth_threshold
-            ));
-        }
+        self.reuse_params()
+            .validate()
+            .map_err(RestirDiError::InvalidSetting)?;
         if self.visibility_cache_max_offset < 0.0 || self.visibility_cache_max_offset.is_nan() {
             return bad("visibility cache offset is negative".into());
         }

@@ -6,58 +6,38 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::film::{Film, FilmSample, ReservoirAovs};
 use crate::integrators::gbuffer::GBufferTexel;
 use crate::world::World;
 
-use super::domain::Domain;
 use super::shift::DiReservoir;
 use super::visibility::{visible_at_pixel, CacheEntry, CachePolicy, VisibilityCounters};
+use crate::integrators::domain::Domain;
 
-/// Stage 6 over the image: every pixel's estimate into `film`, with the first-hit AOVs and the
-/// final reservoir's M, W and light (the reservoir AOVs). Returns the rays traced and saved.
+/// Stage 6 over the image: every pixel's estimate (emission seen by the camera and direct
+/// light) into `direct`, row-major. Returns the rays traced and saved.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn pass(
     world: &World,
+    width: u32,
     gbuffer: &[GBufferTexel],
     domains: &[Option<Domain>],
     reservoirs: &[DiReservoir],
     cache: &mut [CacheEntry],
     policy: &CachePolicy,
-    film: &mut Film,
+    direct: &mut [Vec3],
 ) -> VisibilityCounters {
-    let width = film.width() as usize;
-    film.rows_mut()
+    let width = width as usize;
+    direct
+        .par_chunks_mut(width)
         .zip(cache.par_chunks_mut(width))
-        .map(|(mut row, cache_row)| {
-            let y = row.y() as usize;
+        .enumerate()
+        .map(|(y, (row, cache_row))| {
             let mut vis = VisibilityCounters::default();
-            for (x, cache) in cache_row.iter_mut().enumerate() {
+            for (x, (out, cache)) in row.iter_mut().zip(cache_row).enumerate() {
                 let pixel = y * width + x;
-                let texel = &gbuffer[pixel];
-                let r = &reservoirs[pixel];
                 let domain = domains[pixel].as_ref();
-                let radiance = shade(world, texel, domain, r, cache, policy, &mut vis);
-                let sample = FilmSample {
-                    radiance,
-                    albedo: texel.albedo,
-                    normal: texel.normal,
-                    depth: texel.hit.then_some(texel.depth),
-                    direct: Vec3::ZERO,
-                    indirect: Vec3::ZERO,
-                };
-                // The ReSTIR AOVs: the final reservoir, its light only when it is usable.
-                let light = r
-                    .light_point()
-                    .filter(|_| r.reservoir.big_w > 0.0)
-                    .map(|y| y.light);
-                let reservoirs = ReservoirAovs {
-                    m: r.reservoir.m,
-                    w: r.reservoir.big_w,
-                    light,
-                    gi_m: 0.0,
-                    gi_w: 0.0,
-                };
-                row.add_reservoir_sample(x as u32, &sample, &reservoirs);
+                let r = &reservoirs[pixel];
+                *out = shade(world, &gbuffer[pixel], domain, r, cache, policy, &mut vis);
             }
             vis
         })

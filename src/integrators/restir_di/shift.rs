@@ -10,7 +10,9 @@ use crate::integrators::reuse::{PixelReservoir, Resampling, Shifted};
 use crate::lights::{LightPoint, TriangleEmission};
 use crate::world::World;
 
-use super::domain::{target_of, Contribution, Domain};
+use super::target::Contribution;
+use crate::integrators::domain::target_of;
+use crate::integrators::domain::Domain;
 
 /// A light point, and its emission when it lies on a triangle light.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,7 +107,7 @@ mod tests {
         let mut texels = vec![Default::default(); view.pixels()];
         gbuffer::build(&world, &view, 0, &mut texels);
         let mut domains = vec![None; view.pixels()];
-        super::super::domain::build(&world, &texels, &mut domains);
+        crate::integrators::domain::build(&world, &texels, &mut domains);
         let domains: Vec<Domain> = domains.into_iter().flatten().collect();
         let technique = DiShift { world: &world };
         let params = ReuseParams::for_weights(mode, filtered);

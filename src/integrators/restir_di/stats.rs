@@ -1,8 +1,6 @@
 //! What ReSTIR DI counts: rays per stage and wall-clock seconds per pass, since the integrator
 //! was created.
 
-use std::time::Instant;
-
 /// Accumulated wall-clock seconds of each ReSTIR DI pass since the integrator was created (one
 /// `Instant` pair per pass and iteration, never per pixel).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -60,22 +58,5 @@ impl RestirDiStats {
             + self.visibility_rays
             + self.mis_shadow_rays
             + self.shading_rays
-    }
-}
-
-/// Times consecutive passes of one iteration.
-pub(crate) struct PassClock(Instant);
-
-impl PassClock {
-    /// Starts timing the first pass.
-    pub fn start() -> Self {
-        PassClock(Instant::now())
-    }
-
-    /// Adds the time since the previous lap to `seconds` and starts the next pass.
-    pub fn lap(&mut self, seconds: &mut f64) {
-        let now = Instant::now();
-        *seconds += (now - self.0).as_secs_f64();
-        self.0 = now;
     }
 }

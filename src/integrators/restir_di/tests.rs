@@ -1,17 +1,11 @@
 //! Convergence of ReSTIR DI to the path tracer's direct lighting, and its determinism.
 //!
-//! Unbiasedness is tested on the mean radiance (luminance) over the frame and its four
-//! quadrants, excluding pixels that see an emitter directly (identical in both and much
-//! brighter, they would dilute a bias in the reflected light). Variances come from independent
-//! runs (different seeds), never from the correlated iterations of one run: spatial reuse over a
-//! 30-pixel radius and temporal reuse correlate every pixel of one run, so many short runs on a
-//! small image (RUNS × ITERATIONS at SIZE²) are far more precise per unit of work than a few
-//! long ones. Each comparison is a two-sided z-test at |z| < 3.9 (α ≈ 1e-4 per region under a
-//! normal, 5e-4 for the five regions of a configuration), and every unbiased configuration must
-//! reach a relative standard error below 0.22% on the frame, so that a 1% bias is at least
-//! 4.5 σ away and is caught (with probability ≈ 0.7 at the worst allowed noise, ≈ 1 at the
-//! measured ≈ 0.17–0.2%). `wrong_mis_weights_are_caught` shows it: MIS weights summing to 0.98
-//! (a ≈ 1% bias in the image) fail the test.
+//! Unbiasedness is tested with the harness of [`crate::integrators::convergence`] (RUNS
+//! independent runs of ITERATIONS at SIZE², z-tests over the frame and its quadrants, a relative
+//! standard error below 0.22% so that a 1% bias is at least 4.5 σ away: caught with probability
+//! ≈ 0.7 at the worst allowed noise, ≈ 1 at the measured ≈ 0.17–0.2%).
+//! `wrong_mis_weights_are_caught` shows it: MIS weights summing to 0.98 (a ≈ 1% bias in the
+//! image) fail the test.
 
 use glam::Vec3;
 
@@ -19,43 +13,22 @@ use rayon::prelude::*;
 
 use super::*;
 use crate::film::{AovSet, Film};
-use crate::integrators::iteration::View;
+use crate::integrators::convergence::{
+    self, compare_runs, region_stats, regions, settings_for, Layer, Reference, MAX_REL_SE, REF_SPP,
+    SIZE, Z_LIMIT,
+};
+use crate::integrators::iteration::{Iterate, View};
 use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
+use crate::integrators::restir::Restir;
 use crate::integrators::reuse::mis::MisFault;
 use crate::integrators::reuse::{BiasCorrection, MAX_SPATIAL_SAMPLES};
 use crate::integrators::PathSettings;
-use crate::lights::luminance;
 use crate::scene::{generate, Camera, Scene};
 
-const SIZE: u32 = 16;
-const Z_LIMIT: f64 = 3.9;
-const MAX_REL_SE: f64 = 0.0022;
 /// Independent ReSTIR runs per configuration.
 const RUNS: u64 = 160;
 /// Iterations of each ReSTIR run (enough for temporal reuse to carry history).
 const ITERATIONS: u32 = 4;
-/// Independent path-tracer runs of the reference.
-const REF_RUNS: u64 = 16;
-/// Samples per pixel of each reference run.
-const REF_SPP: u32 = 1024;
-
-fn settings_for(
-    scene: &Scene,
-    integrator: IntegratorSettings,
-    spp: u32,
-    seed: u64,
-) -> RenderSettings {
-    RenderSettings {
-        width: SIZE,
-        height: SIZE,
-        budget: Budget::Samples(spp),
-        seed,
-        threads: 0,
-        camera: scene.cameras[0].clone(),
-        aovs: AovSet::default(),
-        integrator,
-    }
-}
 
 /// Per-pixel luminance of the mean image of one run; iteration i sees `cameras[i % len]`.
 fn restir_run(
@@ -65,8 +38,8 @@ fn restir_run(
     rs: &RestirDiSettings,
     fault: MisFault,
 ) -> Vec<f64> {
-    let mut integrator = RestirDi::new(world, rs.clone()).expect("valid settings");
-    integrator.set_fault(fault);
+    let mut integrator = Restir::new(world, rs.clone(), None).expect("valid settings");
+    integrator.di_mut().set_fault(fault);
     let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
     let Budget::Samples(n) = s.budget else {
         unreachable!("tests use sample budgets")
@@ -82,116 +55,22 @@ fn restir_run(
 }
 
 fn lum(image: &crate::film::Image) -> Vec<f64> {
-    image
-        .rgb()
-        .expect("rgb")
-        .iter()
-        .map(|c| luminance(Vec3::from_array(*c)) as f64)
-        .collect()
+    Layer::Radiance.luminance(image)
 }
 
-/// The regions tested: the whole frame and its quadrants, as pixel masks.
-fn regions(mask: &[bool]) -> Vec<(&'static str, Vec<bool>)> {
-    let n = SIZE as usize;
-    let half = n / 2;
-    let quadrant = |qx: usize, qy: usize| -> Vec<bool> {
-        (0..n * n)
-            .map(|i| mask[i] && (i % n) / half == qx && (i / n) / half == qy)
-            .collect()
-    };
-    vec![
-        ("frame", mask.to_vec()),
-        ("top left", quadrant(0, 0)),
-        ("top right", quadrant(1, 0)),
-        ("bottom left", quadrant(0, 1)),
-        ("bottom right", quadrant(1, 1)),
-    ]
-}
-
-/// Mean and standard error over runs of the regional mean.
-fn region_stats(runs: &[Vec<f64>], region: &[bool]) -> (f64, f64) {
-    let values: Vec<f64> = runs
-        .iter()
-        .map(|img| {
-            let (mut s, mut k) = (0.0, 0usize);
-            for (v, &m) in img.iter().zip(region) {
-                if m {
-                    s += v;
-                    k += 1;
-                }
-            }
-            s / k.max(1) as f64
-        })
-        .collect();
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
-}
-
-/// The reference: path tracer at max depth 1, REF_RUNS independent runs of `spp` samples
-/// (each the mean over the camera path of `spp` samples per camera).
-struct Reference {
-    world: World,
-    scene_for_camera: Scene,
-    cameras: Vec<Camera>,
-    runs: Vec<Vec<f64>>,
-    mask: Vec<bool>,
-}
-
+/// The reference: the path tracer's direct lighting (max depth 1).
 fn reference(scene: Scene, spp: u32) -> Reference {
     let camera = scene.cameras[0].clone();
     reference_along(scene, vec![camera], spp)
 }
 
-/// The reference for a camera that moves along `cameras`, one per iteration in turn.
+/// [`reference`] for a camera that moves along `cameras`, one per iteration in turn.
 fn reference_along(scene: Scene, cameras: Vec<Camera>, spp: u32) -> Reference {
-    let world = World::new(scene.clone()).expect("world");
-    let pt = IntegratorSettings::Path(PathSettings {
+    let path = PathSettings {
         max_depth: 1,
         ..PathSettings::default()
-    });
-    let runs: Vec<Vec<f64>> = (0..REF_RUNS)
-        .map(|seed| {
-            let mut mean = vec![0.0; (SIZE * SIZE) as usize];
-            for camera in &cameras {
-                let mut s = settings_for(&scene, pt.clone(), spp, 1000 + seed);
-                s.camera = camera.clone();
-                let image = lum(&render(&world, &s, &mut |_| true).expect("render").image);
-                for (m, v) in mean.iter_mut().zip(image) {
-                    *m += v / cameras.len() as f64;
-                }
-            }
-            mean
-        })
-        .collect();
-    // Pixels that see an emitter directly (from any camera, at any of 64 jitters) are left out:
-    // identical in both renderers and much brighter, they would dilute a bias in the reflected
-    // light, and partly covered ones are the noisiest pixels of the image.
-    let mut sees_emitter = vec![false; (SIZE * SIZE) as usize];
-    let mut texels = vec![Default::default(); sees_emitter.len()];
-    for camera in &cameras {
-        let view = View {
-            width: SIZE,
-            height: SIZE,
-            seed: 77,
-            camera,
-        };
-        for iteration in 0..64 {
-            crate::integrators::gbuffer::build(&world, &view, iteration, &mut texels);
-            for (seen, t) in sees_emitter.iter_mut().zip(&texels) {
-                *seen |= t.emission.max_element() > 0.0;
-            }
-        }
-    }
-    let mask = sees_emitter.iter().map(|&seen| !seen).collect();
-    Reference {
-        world,
-        scene_for_camera: scene,
-        cameras,
-        runs,
-        mask,
-    }
+    };
+    convergence::reference_along(scene, cameras, spp, path, Layer::Radiance)
 }
 
 /// RUNS independent ReSTIR runs (seeds 0, 1, ...) of `iterations` along the reference's
@@ -232,40 +111,8 @@ fn compare_within(
     max_rel_se: f64,
 ) -> (f64, f64, Vec<String>) {
     let runs = restir_runs(r, rs, iterations, fault);
-    let mut worst = 0.0f64;
-    let mut frame_rel = 0.0;
-    let mut failures = Vec::new();
-    for (name, region) in regions(&r.mask) {
-        let (m_ref, se_ref) = region_stats(&r.runs, &region);
-        let (m, se) = region_stats(&runs, &region);
-        let z = (m - m_ref) / (se * se + se_ref * se_ref).sqrt();
-        worst = worst.max(z.abs());
-        if name == "frame" {
-            frame_rel = (m - m_ref) / m_ref;
-            let se_total = (se * se + se_ref * se_ref).sqrt();
-            println!(
-                "frame: path tracer {m_ref:.5} ± {se_ref:.2e}, ReSTIR {m:.5} ± {se:.2e} \
-                 (relative standard error {:.3}%)",
-                100.0 * se_total / m_ref
-            );
-            // The precision that makes a 1% bias visible is required of the unbiased modes.
-            let checked = rs.bias_correction != BiasCorrection::None;
-            assert!(
-                !checked || se_total < max_rel_se * m_ref,
-                "the comparison is too noisy: relative standard error {:.3}%, expected below {}%",
-                100.0 * se_total / m_ref,
-                100.0 * max_rel_se
-            );
-        }
-        if z.abs() >= Z_LIMIT {
-            failures.push(format!(
-                "{name}: expected {m_ref:.5} ± {se_ref:.1e} (path tracer), got {m:.5} ± {se:.1e} \
-                 (z = {z:.2}, relative error {:+.3}%)",
-                100.0 * (m - m_ref) / m_ref
-            ));
-        }
-    }
-    (worst, frame_rel, failures)
+    let checked = rs.bias_correction != BiasCorrection::None;
+    compare_runs(r, &runs, checked, max_rel_se)
 }
 
 /// The unbiased configurations of [`check_scene`], with the iterations each runs.
@@ -683,12 +530,12 @@ fn cache_effect(scene: Scene, visibility_reuse: bool) -> (f64, f64, f64, u64) {
         };
         let mut s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 4, 3);
         (s.width, s.height) = (640, 360);
-        let mut integrator = RestirDi::new(&world, rs).expect("valid settings");
+        let mut integrator = Restir::new(&world, rs, None).expect("valid settings");
         let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
         for i in 0..4 {
             integrator.iterate(&s.view(), i, &mut film);
         }
-        (lum(&film.image()), integrator.stats().cache_saved_rays)
+        (lum(&film.image()), integrator.di().stats().cache_saved_rays)
     };
     let ((off, _), (on, saved)) = (run(false), run(true));
     let n = off.len() as f64;
@@ -748,14 +595,14 @@ fn reservoir_aovs_record_the_final_reservoirs() {
     let world = World::new(scene.clone()).expect("world");
     let rs = RestirDiSettings::default();
     let mut s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 3, 4);
-    s.aovs = AovSet::RESTIR;
-    let mut integrator = RestirDi::new(&world, rs.clone()).expect("valid settings");
+    s.aovs = AovSet::RESTIR.difference(AovSet::GI);
+    let mut integrator = Restir::new(&world, rs.clone(), None).expect("valid settings");
     let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
     let mut m_sum = vec![0.0f64; (SIZE * SIZE) as usize];
     let mut w_sum = vec![0.0f64; (SIZE * SIZE) as usize];
     for i in 0..3 {
         integrator.iterate(&s.view(), i, &mut film);
-        for (k, r) in integrator.final_reservoirs().iter().enumerate() {
+        for (k, r) in integrator.di().final_reservoirs().iter().enumerate() {
             m_sum[k] += r.reservoir.m as f64;
             w_sum[k] += r.reservoir.big_w as f64;
         }
@@ -768,7 +615,7 @@ fn reservoir_aovs_record_the_final_reservoirs() {
         channel("restir.light"),
     );
     let mut with_light = 0;
-    for (k, r) in integrator.final_reservoirs().iter().enumerate() {
+    for (k, r) in integrator.di().final_reservoirs().iter().enumerate() {
         let expected_light = r
             .light_point()
             .filter(|_| r.reservoir.big_w > 0.0)
@@ -806,14 +653,14 @@ fn pass_times_are_recorded() {
     let world = World::new(scene.clone()).expect("world");
     let rs = RestirDiSettings::default();
     let s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 2, 1);
-    let mut integrator = RestirDi::new(&world, rs).expect("valid settings");
+    let mut integrator = Restir::new(&world, rs, None).expect("valid settings");
     let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
     let start = std::time::Instant::now();
     for i in 0..2 {
         integrator.iterate(&s.view(), i, &mut film);
     }
     let wall = start.elapsed().as_secs_f64();
-    let t = integrator.stats().pass_seconds;
+    let t = integrator.di().stats().pass_seconds;
     for (name, v) in [
         ("gbuffer", t.gbuffer),
         ("initial candidates", t.initial_candidates),

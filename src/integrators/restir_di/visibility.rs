@@ -15,8 +15,9 @@ use crate::integrators::gbuffer::GBufferTexel;
 use crate::lights::LightPoint;
 use crate::world::World;
 
-use super::domain::{same_point, Contribution, Domain};
 use super::shift::DiReservoir;
+use super::target::{same_point, Contribution};
+use crate::integrators::domain::Domain;
 
 /// Stage 3 over the image: each initial reservoir's sample is shadow-tested from its pixel
 /// (through the cache, see the module docs); an occluded sample gets `W = 0`, a visible one is

@@ -1,7 +1,11 @@
-//! The per-pixel state of a ReSTIR variant across iterations: the current and previous
-//! iteration's [`FrameBuffers`] (G-buffer, domains, reservoirs) as one ping-pong pair swapped in
-//! one place ([`Frames::advance`]), the scratch buffer reuse passes write into, and the
-//! [`ReuseFrame`] view that temporal and spatial reuse read.
+//! The per-pixel state of the ReSTIR integrators across iterations, as two ping-pong pairs
+//! swapped in one place each:
+//! - [`Surfaces`]: the current and previous iteration's G-buffer and shading domains, shared by
+//!   every ReSTIR variant that renders the frame (DI and GI see the same primary hits);
+//! - [`Reservoirs`]: one variant's current and previous reservoirs and the scratch buffer its
+//!   reuse passes write into.
+//!
+//! [`ReuseFrame`] is the view of them that temporal and spatial reuse read.
 
 use rayon::prelude::*;
 
@@ -13,70 +17,73 @@ use crate::scene::Camera;
 use super::mis::{self, ReuseInput};
 use super::{temporal, PixelReservoir, Resampling, ReuseParams};
 
-/// One iteration's per-pixel state, row-major.
-pub struct FrameBuffers<D, S> {
+/// One iteration's primary hits and shading domains, row-major.
+pub struct SurfaceBuffers<D> {
     /// Primary hits.
     pub gbuffer: Vec<GBufferTexel>,
     /// Shading domains (`None` where the camera ray escaped).
     pub domains: Vec<Option<D>>,
-    /// Reservoirs: after an iteration, its final ones.
-    pub reservoirs: Vec<PixelReservoir<S>>,
 }
 
-impl<D: Clone, S: Copy> FrameBuffers<D, S> {
+impl<D: Clone> SurfaceBuffers<D> {
     fn new(pixels: usize) -> Self {
-        FrameBuffers {
+        SurfaceBuffers {
             gbuffer: vec![GBufferTexel::default(); pixels],
             domains: vec![None; pixels],
-            reservoirs: vec![PixelReservoir::default(); pixels],
         }
     }
 }
 
-/// The current and previous iteration's buffers, and the camera that saw the previous one.
-pub struct Frames<D, S> {
+/// The current and previous iteration's surfaces, and the camera that saw the previous one.
+pub struct Surfaces<D> {
     width: u32,
     height: u32,
-    /// This iteration's buffers.
-    pub current: FrameBuffers<D, S>,
-    /// The previous iteration's buffers (its final reservoirs are the temporal history).
-    pub previous: FrameBuffers<D, S>,
-    /// Output of a reuse pass before it becomes `current.reservoirs`.
-    scratch: Vec<PixelReservoir<S>>,
+    /// This iteration's primary hits and domains.
+    pub current: SurfaceBuffers<D>,
+    /// The previous iteration's (the domains of the temporal history).
+    pub previous: SurfaceBuffers<D>,
     /// The previous iteration's camera; `None` before the first iteration and after a resize.
     previous_camera: Option<Camera>,
 }
 
-impl<D: Clone + Send + Sync, S: Copy + Send + Sync> Default for Frames<D, S> {
+impl<D: Clone + Send + Sync> Default for Surfaces<D> {
     fn default() -> Self {
-        Frames {
+        Surfaces {
             width: 0,
             height: 0,
-            current: FrameBuffers::new(0),
-            previous: FrameBuffers::new(0),
-            scratch: Vec::new(),
+            current: SurfaceBuffers::new(0),
+            previous: SurfaceBuffers::new(0),
             previous_camera: None,
         }
     }
 }
 
-impl<D: Clone + Send + Sync, S: Copy + Send + Sync> Frames<D, S> {
+impl<D: Clone + Send + Sync> Surfaces<D> {
     /// Sizes the buffers for `width × height`; a new size drops all history. Returns whether
-    /// the buffers were reallocated.
+    /// the buffers were reallocated (the variants' [`Reservoirs`] must then be resized too).
     pub fn resize(&mut self, width: u32, height: u32) -> bool {
         if self.width == width && self.height == height {
             return false;
         }
         let n = width as usize * height as usize;
-        *self = Frames {
+        *self = Surfaces {
             width,
             height,
-            current: FrameBuffers::new(n),
-            previous: FrameBuffers::new(n),
-            scratch: vec![PixelReservoir::default(); n],
+            current: SurfaceBuffers::new(n),
+            previous: SurfaceBuffers::new(n),
             previous_camera: None,
         };
         true
+    }
+
+    /// Image width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Whether a previous iteration exists to reuse from.
+    pub fn has_history(&self) -> bool {
+        self.previous_camera.is_some()
     }
 
     /// Ends an iteration seen by `camera`: its buffers become the previous ones.
@@ -86,7 +93,7 @@ impl<D: Clone + Send + Sync, S: Copy + Send + Sync> Frames<D, S> {
     }
 
     /// What the reuse passes of this iteration read.
-    pub fn reuse_frame<'a, R: Resampling<Domain = D, Sample = S>>(
+    pub fn reuse_frame<'a, R: Resampling<Domain = D>>(
         &'a self,
         technique: &'a R,
         params: &'a ReuseParams,
@@ -103,52 +110,90 @@ impl<D: Clone + Send + Sync, S: Copy + Send + Sync> Frames<D, S> {
             iteration,
         }
     }
+}
+
+/// One ReSTIR variant's reservoirs: this iteration's, the previous iteration's final ones (the
+/// temporal history) and the scratch buffer a reuse pass writes before it becomes `current`.
+pub struct Reservoirs<S> {
+    /// This iteration's reservoirs: after an iteration, its final ones.
+    pub current: Vec<PixelReservoir<S>>,
+    /// The previous iteration's final reservoirs.
+    pub previous: Vec<PixelReservoir<S>>,
+    scratch: Vec<PixelReservoir<S>>,
+}
+
+impl<S: Copy + Send + Sync> Default for Reservoirs<S> {
+    fn default() -> Self {
+        Reservoirs {
+            current: Vec::new(),
+            previous: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+}
+
+impl<S: Copy + Send + Sync> Reservoirs<S> {
+    /// Empty reservoirs for `pixels` pixels (no history).
+    pub fn resize(&mut self, pixels: usize) {
+        *self = Reservoirs {
+            current: vec![PixelReservoir::default(); pixels],
+            previous: vec![PixelReservoir::default(); pixels],
+            scratch: vec![PixelReservoir::default(); pixels],
+        };
+    }
+
+    /// Ends an iteration: its final reservoirs become the history.
+    pub fn advance(&mut self) {
+        std::mem::swap(&mut self.current, &mut self.previous);
+    }
 
     /// Stage 4: temporal reuse of the previous iteration's final reservoirs into the current
     /// ones (nothing before the first iteration). Returns the MIS shadow rays traced.
-    pub fn temporal_pass<R: Resampling<Domain = D, Sample = S>>(
+    pub fn temporal_pass<R: Resampling<Sample = S>>(
         &mut self,
+        surfaces: &Surfaces<R::Domain>,
         technique: &R,
         params: &ReuseParams,
         view: &View<'_>,
         iteration: u32,
-    ) -> u64 {
-        let Some(previous_camera) = self.previous_camera.as_ref() else {
+    ) -> u64
+    where
+        R::Domain: Clone,
+    {
+        let Some(previous_camera) = surfaces.previous_camera.as_ref() else {
             return 0;
         };
         let mut out = std::mem::take(&mut self.scratch);
         let history = temporal::History {
             camera: previous_camera,
-            gbuffer: &self.previous.gbuffer,
-            domains: &self.previous.domains,
-            reservoirs: &self.previous.reservoirs,
+            gbuffer: &surfaces.previous.gbuffer,
+            domains: &surfaces.previous.domains,
+            reservoirs: &self.previous,
         };
-        let frame = self.reuse_frame(technique, params, view.seed, iteration);
-        let rays = temporal::pass(
-            &frame,
-            view.camera,
-            &history,
-            &self.current.reservoirs,
-            &mut out,
-        );
-        self.scratch = std::mem::replace(&mut self.current.reservoirs, out);
+        let frame = surfaces.reuse_frame(technique, params, view.seed, iteration);
+        let rays = temporal::pass(&frame, view.camera, &history, &self.current, &mut out);
+        self.scratch = std::mem::replace(&mut self.current, out);
         rays
     }
 
     /// Stage 5: spatial pass `pass` from the current reservoirs into new ones (ping-pong).
     /// Returns the MIS shadow rays traced.
-    pub fn spatial_pass<R: Resampling<Domain = D, Sample = S>>(
+    pub fn spatial_pass<R: Resampling<Sample = S>>(
         &mut self,
+        surfaces: &Surfaces<R::Domain>,
         technique: &R,
         params: &ReuseParams,
         seed: u64,
         iteration: u32,
         pass: u32,
-    ) -> u64 {
+    ) -> u64
+    where
+        R::Domain: Clone,
+    {
         let mut out = std::mem::take(&mut self.scratch);
-        let frame = self.reuse_frame(technique, params, seed, iteration);
-        let rays = super::spatial::pass(&frame, pass, &self.current.reservoirs, &mut out);
-        self.scratch = std::mem::replace(&mut self.current.reservoirs, out);
+        let frame = surfaces.reuse_frame(technique, params, seed, iteration);
+        let rays = super::spatial::pass(&frame, pass, &self.current, &mut out);
+        self.scratch = std::mem::replace(&mut self.current, out);
         rays
     }
 }
@@ -170,7 +215,6 @@ pub struct ReuseFrame<'a, R: Resampling> {
     /// The iteration.
     pub iteration: u32,
 }
-
 impl<R: Resampling> ReuseFrame<'_, R> {
     /// Image height in pixels.
     pub fn height(&self) -> u32 {

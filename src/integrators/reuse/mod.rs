@@ -105,6 +105,37 @@ pub struct ReuseParams {
     pub(crate) fault: mis::MisFault,
 }
 
+impl ReuseParams {
+    /// Checks the ranges of the settings (a message naming the bad one).
+    pub fn validate(&self) -> Result<(), String> {
+        if self.spatial_samples > MAX_SPATIAL_SAMPLES {
+            return Err(format!(
+                "spatial samples {} exceed the maximum {MAX_SPATIAL_SAMPLES}",
+                self.spatial_samples
+            ));
+        }
+        if !(self.m_cap > 0.0 && self.m_cap.is_finite()) {
+            return Err(format!("m_cap {} must be positive", self.m_cap));
+        }
+        if !(self.radius >= 0.0 && self.radius.is_finite()) {
+            return Err(format!("radius {} must be non-negative", self.radius));
+        }
+        if !(-1.0..=1.0).contains(&self.normal_threshold) {
+            return Err(format!(
+                "normal threshold {} outside [-1, 1]",
+                self.normal_threshold
+            ));
+        }
+        if self.depth_threshold < 0.0 || self.depth_threshold.is_nan() {
+            return Err(format!(
+                "depth threshold {} is negative",
+                self.depth_threshold
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 impl ReuseParams {
     /// Settings for tests of the MIS weights alone (the pass settings are unused there).

@@ -1,0 +1,181 @@
+//! GI stage 2, the initial sample (Ouyang et al. 2021 §4.1; docs/restir.md §11): one direction
+//! ω per pixel sampled from the BSDF at the primary hit (density p(ω) in solid angle), traced
+//! to its sample point x_s; there, one next-event estimate and one cosine-sampled path
+//! continued to the maximum depth (Russian roulette as the path tracer's) give the light
+//! leaving x_s ([`GiSample`]). The reservoir holds it with `W = 1 / p(ω)` (RIS of one
+//! candidate), confidence 1, and is known to be visible. A ray that escapes, a direction the
+//! BSDF cannot reflect into or a sample point that leaves no light gives an empty reservoir of
+//! confidence 1.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::embree::Ray;
+use crate::integrators::domain::{target_of, Domain};
+use crate::integrators::iteration::View;
+use crate::integrators::path::{PathState, PathTracer};
+use crate::lights::{LightSampler, SelectionU};
+use crate::sampling::warp::{
+    pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
+};
+use crate::sampling::Rng;
+use crate::world::{offset_origin, World};
+
+use super::sample::{Continuation, GiSample};
+use super::shift::GiReservoir;
+use super::STAGE_INITIAL;
+
+/// GI stage 2 over the image: every pixel's initial reservoir into `out` (empty where the
+/// camera ray escaped or the maximum depth leaves no indirect light). Returns the rays traced.
+pub(crate) fn pass(
+    world: &World,
+    tracer: &PathTracer<'_>,
+    domains: &[Option<Domain>],
+    view: &View<'_>,
+    iteration: u32,
+    out: &mut [GiReservoir],
+) -> u64 {
+    let width = view.width as usize;
+    out.par_chunks_mut(width)
+        .enumerate()
+        .map(|(y, row)| {
+            let mut rays = 0u64;
+            for (x, out) in row.iter_mut().enumerate() {
+                let pixel = y * width + x;
+                *out = GiReservoir::default();
+                let Some(domain) = &domains[pixel] else {
+                    continue;
+                };
+                let keys = [pixel as u64, iteration as u64, STAGE_INITIAL];
+                let mut rng = Rng::for_key(view.seed, &keys);
+                let (r, n) = initial_reservoir(world, tracer, domain, &mut rng);
+                *out = r;
+                rays += n;
+            }
+            rays
+        })
+        .sum()
+}
+
+/// The initial reservoir of one domain and the rays traced for it.
+pub(crate) fn initial_reservoir(
+    world: &World,
+    tracer: &PathTracer<'_>,
+    domain: &Domain,
+    rng: &mut Rng,
+) -> (GiReservoir, u64) {
+    let mut r = GiReservoir::default();
+    r.reservoir.m = 1.0;
+    if tracer.settings().max_depth < 2 {
+        return (r, 0);
+    }
+    let (sample, rays) = sample_point(world, tracer, domain, rng);
+    let Some((y, pdf)) = sample else {
+        return (r, rays);
+    };
+    let Some(c) = y.contribution_at(domain) else {
+        return (r, rays);
+    };
+    let p_hat = target_of(c.f);
+    r.reservoir.y = Some(y);
+    r.reservoir.w_sum = p_hat / pdf;
+    r.reservoir.finalize(p_hat);
+    r.visible = r.reservoir.big_w > 0.0;
+    (r, rays)
+}
+
+/// Samples ω from the domain's BSDF and builds the sample at its first hit, with the
+/// solid-angle density of ω; `None` without one. Also returns the rays traced.
+fn sample_point(
+    world: &World,
+    tracer: &PathTracer<'_>,
+    domain: &Domain,
+    rng: &mut Rng,
+) -> (Option<(GiSample, f32)>, u64) {
+    let scene = &world.scene;
+    let u_lobe = rng.next_f32();
+    let u = rng.next_vec2();
+    let Some(bs) = domain.bsdf.sample(domain.wo, u_lobe, u) else {
+        return (None, 0);
+    };
+    if bs.wi.dot(domain.ng) <= 0.0 {
+        return (None, 0);
+    }
+    let ray = Ray::new(
+        offset_origin(domain.p, domain.ng, bs.wi),
+        bs.wi,
+        f32::INFINITY,
+    );
+    let Some(hit) = world.intersect(&ray) else {
+        return (None, 1);
+    };
+    let mut rays = 1u64;
+    let si = world.surface(&ray, &hit);
+    let wo = -bs.wi;
+    let (ns, ng) = si.facing(wo);
+    let Some(material) = scene.materials.get(si.material as usize) else {
+        return (None, rays);
+    };
+    let surface = material.resolve(&scene.textures, &si.uvs);
+    let mut paths = [Continuation {
+        wi: Vec3::Z,
+        r: Vec3::ZERO,
+    }; 2];
+
+    // Next-event estimation at x_s, MIS against the cosine-sampled continuation. Nothing here
+    // may depend on the direction toward the primary hit (not even whether the BSDF at x_s
+    // reflects the light toward it), or the shift would not be exact.
+    let sampler: &dyn LightSampler = tracer.light_sampler();
+    if let Some(chosen) = sampler.sample(SelectionU::from_rng(rng)) {
+        let u = rng.next_vec2();
+        if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
+            let cos = ls.wi.dot(ns);
+            if ls.wi.dot(ng) > 0.0 && cos > 0.0 {
+                rays += 1;
+                if world.light_visible(si.p, ng, &ls.point, ls.wi, ls.dist) {
+                    let pdf_light = chosen.pmf * ls.pdf_solid_angle;
+                    let weight = if ls.is_delta {
+                        1.0
+                    } else {
+                        power_heuristic(1, pdf_light, 1, pdf_cosine_hemisphere(cos))
+                    };
+                    paths[0] = Continuation {
+                        wi: ls.wi,
+                        r: ls.li * (cos * weight / pdf_light),
+                    };
+                }
+            }
+        }
+    }
+
+    // The path continued in a cosine-sampled direction.
+    let local = sample_cosine_hemisphere(rng.next_vec2());
+    let wi = Frame::from_normal(ns).to_world(local).normalize();
+    let q = pdf_cosine_hemisphere(local.z);
+    if wi.dot(ng) > 0.0 && q > 0.0 {
+        let state = PathState {
+            ray: Ray::new(si.spawn_origin(wi), wi, f32::INFINITY),
+            depth: 2,
+            beta: Vec3::ONE,
+            prev_pdf_bsdf: q,
+            prev_p: si.p,
+        };
+        let traced = tracer.trace(state, rng, None);
+        rays += traced.rays;
+        let l = traced.radiance;
+        if l != Vec3::ZERO && l.is_finite() {
+            paths[1] = Continuation {
+                wi,
+                r: l * (local.z / q),
+            };
+        }
+    }
+    let y = GiSample {
+        p: si.p,
+        ng,
+        ns,
+        surface,
+        paths,
+    };
+    (Some((y, bs.pdf_solid_angle)), rays)
+}

@@ -1,0 +1,113 @@
+//! ReSTIR GI's sample and its target function (docs/restir.md §11).
+//!
+//! A sample is a *sample point* x_s, the first hit of a BSDF-sampled ray from a pixel's primary
+//! hit x_1, together with the light leaving x_s along the paths that continue from it: one
+//! next-event estimate (direction ω_l) and one path continued in a cosine-sampled direction
+//! ω_b. For each continuation k the sample stores its direction ω_k and its weighted radiance
+//! `R_k` (everything of the estimate except the BSDF at x_s):
+//!
+//! ```text
+//! R_l = L_e · |cos θ_l| · w_l / p_l          (next-event estimation, power heuristic w_l)
+//! R_b = L_b · |cos θ_b| / q_c(ω_b) = π L_b   (L_b: the path continued along ω_b)
+//! ```
+//!
+//! so that the radiance leaving x_s toward any point x is `L̂(x_s → x) = Σ_k f_s(x → x_s, ω_k) R_k`.
+//! Neither density at x_s depends on the direction toward x_1 (the light sampler does not, and
+//! the continuation is cosine-sampled about the normal), nor do the MIS weights between them:
+//! `L̂` is therefore an unbiased estimate of the outgoing radiance toward *every* x on the
+//! side of x_s it was sampled on, which is what makes the reconnection shift exact for any BSDF
+//! at x_s (docs/restir.md §11). A BSDF-sampled continuation would not be: its density depends
+//! on the direction toward x_1 and changes under the shift.
+//!
+//! The target at a domain q (solid angle measure at q, direction ω toward x_s) is
+//! `p̂_q(y) = luminance(f_q(ω) |cos θ_q| L̂(x_s → q))`, unshadowed; emission of x_s itself is
+//! direct light and belongs to ReSTIR DI.
+
+use glam::Vec3;
+
+use crate::integrators::domain::Domain;
+use crate::materials::{Bsdf, SurfaceParams};
+
+/// One path continuing from a sample point: its direction there and its weighted radiance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Continuation {
+    /// Unit direction from x_s.
+    pub wi: Vec3,
+    /// `R_k`: the continuation's radiance estimate, cosine and density included, BSDF at x_s
+    /// excluded (RGB).
+    pub r: Vec3,
+}
+
+/// A ReSTIR GI sample: a sample point and the light leaving it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GiSample {
+    /// The sample point x_s.
+    pub p: Vec3,
+    /// Geometric normal at x_s, on the side the continuations were sampled on.
+    pub ng: Vec3,
+    /// Shading normal at x_s, on the same side.
+    pub ns: Vec3,
+    /// The material at x_s, textures resolved.
+    pub surface: SurfaceParams,
+    /// The next-event estimate and the continued path (absent ones have `r = 0`).
+    pub paths: [Continuation; 2],
+}
+
+/// A GI sample's integrand at a domain.
+#[derive(Clone, Copy, Debug)]
+pub struct GiContribution {
+    /// `f_q(ω) |cos θ_q| L̂(x_s → q)` (RGB, per unit solid angle at q).
+    pub f: Vec3,
+    /// Unit direction from q to x_s.
+    pub wi: Vec3,
+    /// Distance from q to x_s.
+    pub dist: f32,
+    /// `|cos φ|`: the cosine at x_s between its geometric normal and the direction to q.
+    pub cos_s: f32,
+}
+
+impl GiSample {
+    /// The radiance leaving x_s toward the unit direction `wo` (pointing away from x_s),
+    /// `L̂ = Σ_k f_s(wo, ω_k) R_k`; zero when `wo` is on the other side of x_s than the
+    /// continuations.
+    pub fn radiance_toward(&self, wo: Vec3) -> Vec3 {
+        if wo.dot(self.ng) <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let bsdf = Bsdf::new(&self.surface, self.ns);
+        let wo_local = bsdf.to_local(wo);
+        self.paths
+            .iter()
+            .filter(|c| c.r != Vec3::ZERO)
+            .map(|c| bsdf.eval_with_local_wo(wo_local, c.wi) * c.r)
+            .sum()
+    }
+
+    /// The unshadowed integrand of this sample at `domain`, `None` where it is zero (x_s below
+    /// the domain's geometric horizon, or the domain behind x_s's sampled side).
+    pub fn contribution_at(&self, domain: &Domain) -> Option<GiContribution> {
+        let d = self.p - domain.p;
+        let dist2 = d.length_squared();
+        if !(dist2 > 0.0 && dist2.is_finite()) {
+            return None;
+        }
+        let dist = dist2.sqrt();
+        let wi = d / dist;
+        if wi.dot(domain.ng) <= 0.0 {
+            return None;
+        }
+        let cos_s = wi.dot(self.ng).abs();
+        let lo = self.radiance_toward(-wi);
+        if lo == Vec3::ZERO {
+            return None;
+        }
+        let cos_q = wi.dot(domain.ns).abs();
+        let f = domain.bsdf.eval_with_local_wo(domain.wo_local, wi) * cos_q * lo;
+        (f.max_element() > 0.0 && f.is_finite() && cos_s > 0.0).then_some(GiContribution {
+            f,
+            wi,
+            dist,
+            cos_s,
+        })
+    }
+}

@@ -1,0 +1,101 @@
+//! The settings of ReSTIR GI: one struct, its defaults stated once (in [`Default`]), and the
+//! check of every range ([`RestirGiSettings::validate`]).
+
+use crate::integrators::path::PathSettings;
+use crate::integrators::reuse::{BiasCorrection, ReuseParams};
+use crate::lights::LightSamplerKind;
+
+/// Errors of the ReSTIR GI settings.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum RestirGiError {
+    /// A setting outside its range.
+    #[error("invalid ReSTIR GI setting: {0}")]
+    InvalidSetting(String),
+}
+
+/// Settings of ReSTIR GI. The defaults live in one place, the [`Default`] impl, with the reason
+/// for each; the CLI's help and the C ABI take them from there.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RestirGiSettings {
+    /// Longest path in bounces, as the path tracer's (1: no indirect light at all).
+    pub max_depth: u32,
+    /// Russian roulette of the paths continued from a sample point starts after this many
+    /// bounces, as the path tracer's.
+    pub rr_start: u32,
+    /// How next-event estimation at sample points and along their paths chooses a light.
+    pub light_sampler: LightSamplerKind,
+    /// Reuse the previous iteration's reservoir.
+    pub temporal: bool,
+    /// Cap of the history's confidence, in multiples of the current one.
+    pub m_cap: f32,
+    /// Spatial neighbours per pass (at most
+    /// [`MAX_SPATIAL_SAMPLES`](crate::integrators::reuse::MAX_SPATIAL_SAMPLES)).
+    pub spatial_samples: u32,
+    /// Radius of the neighbour disk in pixels.
+    pub radius: f32,
+    /// Spatial passes (ping-pong).
+    pub spatial_passes: u32,
+    /// Smallest cosine between a neighbour's shading normal and this pixel's.
+    pub normal_threshold: f32,
+    /// Largest relative depth difference of a neighbour.
+    pub depth_threshold: f32,
+    /// MIS weights of reuse. The unbiased modes trace the visibility of every reconnection
+    /// their weights need.
+    pub bias_correction: BiasCorrection,
+}
+
+impl Default for RestirGiSettings {
+    fn default() -> Self {
+        let path = PathSettings::default();
+        RestirGiSettings {
+            // The same paths as the path tracer, so that `restir` converges to its image.
+            max_depth: path.max_depth,
+            rr_start: path.rr_start,
+            light_sampler: path.light_sampler,
+            temporal: true,
+            m_cap: 20.0,
+            spatial_samples: 5,
+            radius: 30.0,
+            spatial_passes: 1,
+            // The DI similarity tests: normals within 25°, depths within 10%.
+            normal_threshold: 0.9,
+            depth_threshold: 0.1,
+            // Unbiased at O(k) cost.
+            bias_correction: BiasCorrection::Pairwise,
+        }
+    }
+}
+
+impl RestirGiSettings {
+    /// Checks every setting's range.
+    pub fn validate(&self) -> Result<(), RestirGiError> {
+        self.reuse_params()
+            .validate()
+            .map_err(RestirGiError::InvalidSetting)
+    }
+
+    /// The settings of the generic reuse passes. GI's domains are visibility-filtered: a sample
+    /// point is the first hit of a ray from the pixel, so it is visible by construction.
+    pub(crate) fn reuse_params(&self) -> ReuseParams {
+        ReuseParams {
+            m_cap: self.m_cap,
+            spatial_samples: self.spatial_samples,
+            radius: self.radius,
+            normal_threshold: self.normal_threshold,
+            depth_threshold: self.depth_threshold,
+            bias_correction: self.bias_correction,
+            filtered: true,
+            #[cfg(test)]
+            fault: crate::integrators::reuse::mis::MisFault::None,
+        }
+    }
+
+    /// The path tracer that continues paths from sample points.
+    pub(crate) fn path_settings(&self) -> PathSettings {
+        PathSettings {
+            max_depth: self.max_depth,
+            light_sampler: self.light_sampler,
+            rr_start: self.rr_start,
+        }
+    }
+}

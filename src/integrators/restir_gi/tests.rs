@@ -1,0 +1,482 @@
+//! ReSTIR GI: its Jacobian against finite differences, its MIS weights, its convergence to the
+//! path tracer's indirect light (with the harness of [`crate::integrators::convergence`] on the
+//! `indirect` layer, which both integrators fill with the light of paths of two or more
+//! bounces), the furnace, and determinism.
+
+use glam::{Affine3A, Vec3};
+use rayon::prelude::*;
+
+use super::shift::{GiShift, JacobianFault};
+use super::*;
+use crate::film::{AovSet, Film};
+use crate::integrators::convergence::{
+    self, compare_runs, settings_for, Layer, Reference, REF_SPP, Z_LIMIT,
+};
+use crate::integrators::domain;
+use crate::integrators::gbuffer;
+use crate::integrators::iteration::{Iterate, View};
+use crate::integrators::render::{render, IntegratorSettings, RestirSettings};
+use crate::integrators::restir::Restir;
+use crate::integrators::reuse::mis::{weights_of_own_samples, MisFault, ReuseInput, UnitSumTally};
+use crate::integrators::reuse::{BiasCorrection, Resampling, MAX_SPATIAL_SAMPLES};
+use crate::integrators::{PathSettings, RestirDiSettings};
+use crate::materials::SurfaceParams;
+use crate::sampling::Rng;
+use crate::scene::{generate, Camera, Scene};
+
+/// The maximum depth of the convergence tests: a sample point's next-event estimate, the
+/// continued path's emission and one more bounce's.
+const DEPTH: u32 = 3;
+/// Independent runs per configuration.
+const RUNS: u64 = 2304;
+/// Iterations of each run.
+const ITERATIONS: u32 = 4;
+/// The relative standard error the unbiased modes must reach on the indirect layer.
+const MAX_REL_SE: f64 = 0.0022;
+
+fn lambert_sample(p: Vec3, n: Vec3) -> GiSample {
+    GiSample {
+        p,
+        ng: n,
+        ns: n,
+        surface: SurfaceParams {
+            base_color: Vec3::splat(0.5),
+            opacity: 1.0,
+            metallic: 0.0,
+            roughness: 1.0,
+            specular: 0.0,
+            specular_color: Vec3::ONE,
+        },
+        paths: [Continuation {
+            wi: n,
+            r: Vec3::ONE,
+        }; 2],
+    }
+}
+
+/// The solid angle of the small spherical triangle of unit directions `a, b, c`.
+fn solid_angle(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3) -> f64 {
+    // Van Oosterom & Strackee.
+    let num = a.dot(b.cross(c)).abs();
+    let den = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
+    2.0 * num.atan2(den)
+}
+
+#[test]
+fn jacobian_matches_finite_difference_solid_angles() {
+    // A small cone of directions from `from` around x_s hits a patch of x_s's plane; the
+    // directions from `to` toward that patch subtend a solid angle whose ratio to the first is
+    // the Jacobian of the reconnection.
+    let world = crate::world::World::new(generate::cornell_box()).expect("world");
+    let shift = GiShift::new(&world);
+    let mut wrong = GiShift::new(&world);
+    wrong.fault = JacobianFault::SwappedDistances;
+    let (mut checked, mut caught) = (0, 0);
+    let mut rng = Rng::new(3, 9);
+    for _ in 0..200 {
+        let n = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+        let xs = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0;
+        let y = lambert_sample(xs, n);
+        let offset = |rng: &mut Rng| {
+            let d = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+            xs + (if d.dot(n) < 0.0 { -d } else { d }) * (0.3 + 3.0 * rng.next_f32())
+        };
+        let (from, to) = (offset(&mut rng), offset(&mut rng));
+        let j = shift.jacobian(&y, from, to) as f64;
+        let (xs, n, from, to) = (xs.as_dvec3(), n.as_dvec3(), from.as_dvec3(), to.as_dvec3());
+        let w = (xs - from).normalize();
+        let t1 = w.any_orthonormal_vector();
+        let t2 = w.cross(t1);
+        // A small triangle of directions centred on w (second-order accurate).
+        let eps = 1e-4;
+        let dirs = [0.0f64, 1.0, 2.0].map(|k| {
+            let a = k * std::f64::consts::TAU / 3.0;
+            (w + eps * (a.cos() * t1 + a.sin() * t2)).normalize()
+        });
+        // Where each direction from `from` meets the plane of x_s.
+        let hits = dirs.map(|d| from + d * ((xs - from).dot(n) / d.dot(n)));
+        let from_to = hits.map(|h| (h - to).normalize());
+        let ratio = solid_angle(from_to[0], from_to[1], from_to[2])
+            / solid_angle(dirs[0], dirs[1], dirs[2]);
+        let cos_min = w.dot(n).abs().min((xs - to).normalize().dot(n).abs());
+        if cos_min < 0.05 {
+            continue; // grazing: the finite difference is inaccurate
+        }
+        assert!(
+            (ratio - j).abs() < 1e-4 * j,
+            "Jacobian {j:.6} but the solid angles' ratio is {ratio:.6}"
+        );
+        // The negative control: the squared distances swapped are far off.
+        let w = wrong.jacobian(&y, from.as_vec3(), to.as_vec3()) as f64;
+        checked += 1;
+        caught += usize::from((ratio - w).abs() > 1e-2 * ratio);
+    }
+    assert!(checked > 150, "only {checked} cases");
+    assert!(
+        caught > checked * 9 / 10,
+        "swapped distances caught in {caught} of {checked}"
+    );
+}
+
+/// `(worst |Σ m_i − 1|, cases off by more than 1e-4, cases checked)` of GI's MIS weights on
+/// random sets of real domains of `scene` holding real GI samples.
+fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
+    let world = crate::world::World::new(scene).expect("world");
+    let camera = world.scene.cameras[0].clone();
+    let view = View {
+        width: 24,
+        height: 24,
+        seed: 5,
+        camera: &camera,
+    };
+    let mut texels = vec![Default::default(); view.pixels()];
+    gbuffer::build(&world, &view, 0, &mut texels);
+    let mut domains = vec![None; view.pixels()];
+    domain::build(&world, &texels, &mut domains);
+    let domains: Vec<domain::Domain> = domains.into_iter().flatten().collect();
+    let settings = RestirGiSettings {
+        max_depth: DEPTH,
+        bias_correction: mode,
+        ..RestirGiSettings::default()
+    };
+    let tracer = crate::integrators::PathTracer::new(&world, settings.path_settings());
+    let technique = GiShift::new(&world);
+    let params = settings.reuse_params();
+    let mut rng = Rng::new(2021, 7);
+    let mut tally = UnitSumTally::default();
+    for _ in 0..3_000 {
+        let k = 1 + rng.next_below(MAX_SPATIAL_SAMPLES + 1) as usize;
+        let picked: Vec<&domain::Domain> = (0..k)
+            .map(|_| &domains[rng.next_below(domains.len() as u32) as usize])
+            .collect();
+        let (r0, _) = initial::initial_reservoir(&world, &tracer, picked[0], &mut rng);
+        let Some(sample) = r0.sample().filter(|_| r0.is_usable()) else {
+            continue;
+        };
+        let reservoirs: Vec<GiReservoir> = picked
+            .iter()
+            .map(|d| {
+                let mut r = GiReservoir::default();
+                r.reservoir.y = Some(sample);
+                r.reservoir.big_w = 1.0;
+                let seen = technique
+                    .shift(&sample, picked[0], d)
+                    .is_some_and(|s| technique.visible(d, &s));
+                r.visible = seen && rng.next_f32() < 0.5;
+                r
+            })
+            .collect();
+        let inputs: Vec<ReuseInput<'_, GiShift>> = (0..k)
+            .map(|i| ReuseInput {
+                reservoir: &reservoirs[i],
+                domain: picked[i],
+                confidence: [1.0, 3.0, 32.0, 640.0][rng.next_below(4) as usize],
+            })
+            .collect();
+        tally.record(&weights_of_own_samples(&technique, &inputs, &params));
+    }
+    (tally.worst, tally.off, tally.checked)
+}
+
+#[test]
+fn gi_weights_sum_to_one_over_the_supporting_domains() {
+    for (name, scene) in [
+        ("cornell_box", generate::cornell_box as fn() -> Scene),
+        ("glossy", generate::glossy),
+    ] {
+        for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
+            let (worst, off, checked) = weight_sums(scene(), mode);
+            assert!(checked > 500, "{name}: only {checked} cases");
+            assert!(
+                off == 0,
+                "{name}, {mode}: Σ m_i ≠ 1 in {off} of {checked} cases (worst {worst:.2e})"
+            );
+        }
+        // The negative control: 1/M weighs domains that cannot produce the sample.
+        let (worst, off, checked) = weight_sums(scene(), BiasCorrection::None);
+        assert!(
+            off > checked / 20,
+            "{name}, 1/M: expected Σ m_i ≠ 1 in many cases, got {off} of {checked} \
+             (worst {worst:.2e})"
+        );
+    }
+}
+
+/// DI settings that cost little (the tests compare the indirect layer only).
+fn cheap_di() -> RestirDiSettings {
+    RestirDiSettings {
+        candidates: 4,
+        bsdf_candidates: 0,
+        temporal: false,
+        spatial_samples: 0,
+        ..RestirDiSettings::default()
+    }
+}
+
+/// The path tracer's indirect light at [`DEPTH`].
+fn reference(scene: Scene) -> Reference {
+    let camera = scene.cameras[0].clone();
+    let path = PathSettings {
+        max_depth: DEPTH,
+        ..PathSettings::default()
+    };
+    convergence::reference_along(scene, vec![camera], REF_SPP, path, Layer::Indirect)
+}
+
+/// Per-pixel luminance of the indirect layer of the mean image of RUNS runs of `gi`.
+fn gi_runs(
+    r: &Reference,
+    gi: &RestirGiSettings,
+    runs: u64,
+    fault: MisFault,
+    jacobian: JacobianFault,
+) -> Vec<Vec<f64>> {
+    (0..runs)
+        .into_par_iter()
+        .map(|seed| {
+            let integrator = IntegratorSettings::Restir(RestirSettings {
+                di: cheap_di(),
+                gi: gi.clone(),
+            });
+            let mut s = settings_for(&r.scene_for_camera, integrator, ITERATIONS, seed);
+            s.aovs = Layer::Indirect.aovs();
+            let mut restir =
+                Restir::new(&r.world, cheap_di(), Some(gi.clone())).expect("valid settings");
+            let g = restir.gi_mut().expect("GI");
+            g.set_fault(fault);
+            g.set_jacobian_fault(jacobian);
+            let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
+            for i in 0..ITERATIONS {
+                restir.iterate(&s.view(), i, &mut film);
+            }
+            Layer::Indirect.luminance(&film.image())
+        })
+        .collect()
+}
+
+/// Compares `runs` runs of `gi` with the reference; returns the worst |z|, the relative error
+/// and failures.
+fn compare(
+    r: &Reference,
+    gi: &RestirGiSettings,
+    runs: u64,
+    jacobian: JacobianFault,
+) -> (f64, f64, Vec<String>) {
+    let runs = gi_runs(r, gi, runs, MisFault::None, jacobian);
+    let checked = gi.bias_correction != BiasCorrection::None && jacobian == JacobianFault::None;
+    compare_runs(r, &runs, checked, MAX_REL_SE)
+}
+
+/// An unbiased configuration: `mode`, with temporal reuse or not, and with `spatial`
+/// neighbours (0: none) over `passes` passes, in a 3-pixel disk so that they land on the small
+/// image.
+fn config(
+    mode: BiasCorrection,
+    temporal: bool,
+    spatial: u32,
+    passes: u32,
+) -> (String, RestirGiSettings) {
+    let reuse = match (temporal, spatial) {
+        (true, 0) => "temporal only".to_string(),
+        (false, k) => format!("spatial only, {k} neighbours, {passes} passes"),
+        (true, k) => format!("temporal and spatial, {k} neighbours, {passes} passes"),
+    };
+    let gi = RestirGiSettings {
+        max_depth: DEPTH,
+        radius: 3.0,
+        bias_correction: mode,
+        temporal,
+        spatial_samples: spatial,
+        spatial_passes: passes,
+        ..RestirGiSettings::default()
+    };
+    (format!("{mode}, {reuse}"), gi)
+}
+
+/// Checks each of `configs` on `scene`; `measure_none` also measures the 1/M mode's bias.
+fn check_scene(
+    name: &str,
+    scene: Scene,
+    configs: Vec<(String, RestirGiSettings)>,
+    measure_none: bool,
+) {
+    let r = reference(scene);
+    let mut failures = Vec::new();
+    for (label, gi) in configs {
+        let (worst, rel, f) = compare(&r, &gi, RUNS, JacobianFault::None);
+        println!(
+            "{name} / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        failures.extend(f.into_iter().map(|f| format!("{name} / {label}: {f}")));
+    }
+    if measure_none {
+        let (_, none) = config(BiasCorrection::None, true, 5, 1);
+        let (worst, rel, _) = compare(&r, &none, RUNS, JacobianFault::None);
+        println!(
+            "{name} / none (1/M, biased): relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+    }
+    assert!(
+        failures.is_empty(),
+        "ReSTIR GI is biased:\n{}",
+        failures.join("\n")
+    );
+}
+
+use BiasCorrection::{Pairwise, Talbot};
+
+#[test]
+fn gi_converges_to_the_path_tracer_with_hard_shadows() {
+    let configs = vec![
+        config(Talbot, true, 5, 1),
+        config(Pairwise, true, 5, 1),
+        config(Pairwise, false, 8, 2),
+        config(Pairwise, true, 0, 0),
+    ];
+    check_scene("cornell_box", generate::cornell_box(), configs, true);
+}
+
+#[test]
+fn gi_converges_to_the_path_tracer_on_glossy_surfaces() {
+    let configs = vec![config(Pairwise, true, 5, 1), config(Talbot, false, 8, 2)];
+    check_scene("glossy", generate::glossy(), configs, true);
+}
+
+#[test]
+fn gi_converges_to_the_path_tracer_with_a_textured_emitter() {
+    let configs = vec![config(Pairwise, true, 5, 1)];
+    check_scene(
+        "textured_emitter",
+        generate::textured_emitter(),
+        configs,
+        false,
+    );
+}
+
+#[test]
+fn gi_converges_to_the_path_tracer_with_punctual_lights() {
+    let configs = vec![config(Pairwise, true, 5, 1), config(Talbot, true, 5, 1)];
+    check_scene(
+        "punctual_lights",
+        generate::punctual_lights(),
+        configs,
+        false,
+    );
+}
+
+#[test]
+fn a_wrong_jacobian_is_caught() {
+    // Squared distances swapped in the reconnection Jacobian: the unbiased modes become biased,
+    // and the test sees it.
+    let r = reference(generate::cornell_box());
+    for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
+        let gi = RestirGiSettings {
+            max_depth: DEPTH,
+            bias_correction: mode,
+            temporal: false,
+            radius: 3.0,
+            spatial_samples: 8,
+            ..RestirGiSettings::default()
+        };
+        let (worst, rel, _) = compare(&r, &gi, RUNS / 4, JacobianFault::SwappedDistances);
+        println!(
+            "{mode} with swapped distances: relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        assert!(
+            worst >= Z_LIMIT,
+            "{mode}: a wrong Jacobian was not caught (worst |z| {worst:.2}, relative error \
+             {:+.3}%)",
+            100.0 * rel
+        );
+    }
+}
+
+/// A closed cube whose six walls all emit `le` and reflect `rho` (Lambertian), seen from inside.
+fn furnace(rho: f32, le: f32) -> Scene {
+    use crate::integrators::path::tests::{lambert, one_instance, quad};
+    use crate::scene::Mesh;
+    let mut mesh = Mesh::default();
+    let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
+    let o = Vec3::splat(-1.0);
+    quad(&mut mesh, o, x, y, 0);
+    quad(&mut mesh, o + z, y, x, 0);
+    quad(&mut mesh, o, z, x, 0);
+    quad(&mut mesh, o + y, x, z, 0);
+    quad(&mut mesh, o, y, z, 0);
+    quad(&mut mesh, o + x, z, y, 0);
+    let mut scene = one_instance(mesh, vec![lambert(rho, le)]);
+    scene.cameras.push(Camera {
+        name: "inside".into(),
+        world_from_camera: Affine3A::from_translation(Vec3::new(0.1, -0.2, 0.6)),
+        yfov: 1.2,
+    });
+    scene
+}
+
+#[test]
+fn furnace_matches_its_closed_form() {
+    // Every wall emits Le and reflects ρ: the radiance along any ray is Le · Σ_{k=0..D} ρ^k.
+    let (rho, le) = (0.6f32, 0.5f32);
+    let scene = furnace(rho, le);
+    let world = crate::world::World::new(scene.clone()).expect("world");
+    for depth in [2u32, 6] {
+        let expected: f64 = (0..=depth)
+            .map(|k| le as f64 * (rho as f64).powi(k as i32))
+            .sum();
+        let gi = RestirGiSettings {
+            max_depth: depth,
+            radius: 3.0,
+            ..RestirGiSettings::default()
+        };
+        let means: Vec<f64> = (0..64u64)
+            .into_par_iter()
+            .map(|seed| {
+                let integrator = IntegratorSettings::Restir(RestirSettings {
+                    di: RestirDiSettings::default(),
+                    gi: gi.clone(),
+                });
+                let s = settings_for(&scene, integrator, ITERATIONS, seed);
+                let image = render(&world, &s, &mut |_| true).expect("render").image;
+                let l = Layer::Radiance.luminance(&image);
+                l.iter().sum::<f64>() / l.len() as f64
+            })
+            .collect();
+        let n = means.len() as f64;
+        let mean = means.iter().sum::<f64>() / n;
+        let se = (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+        assert!(se < 0.0025 * expected, "too noisy: se {se}");
+        let z = (mean - expected) / se;
+        assert!(
+            z.abs() < Z_LIMIT,
+            "max depth {depth}: expected {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
+        );
+    }
+}
+
+#[test]
+fn restir_image_is_identical_for_one_and_two_threads() {
+    let scene = generate::cornell_box();
+    let world = crate::world::World::new(scene.clone()).expect("world");
+    let image = |threads: usize| {
+        let integrator = IntegratorSettings::Restir(RestirSettings::default());
+        let mut s = settings_for(&scene, integrator, 3, 7);
+        s.threads = threads;
+        s.aovs = AovSet::ALL;
+        render(&world, &s, &mut |_| true).expect("render").image
+    };
+    let (one, two) = (image(1), image(2));
+    for (a, b) in one.channels().iter().zip(two.channels()) {
+        assert_eq!(a.name, b.name);
+        assert!(
+            a.data
+                .iter()
+                .zip(&b.data)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "channel {} differs between 1 and 2 threads",
+            a.name
+        );
+    }
+}
