@@ -579,6 +579,9 @@ fn render(args: RenderArgs) -> Result<()> {
             String::new()
         }
     );
+    if let Some(line) = pass_times(&out) {
+        println!("{line}");
+    }
     if let Some(r) = reference {
         println!(
             "vs {}: RMSE {:.6e}, relMSE {:.6e}",
@@ -591,6 +594,32 @@ fn render(args: RenderArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The ReSTIR passes' milliseconds per iteration, for a ReSTIR render.
+fn pass_times(out: &integrators::RenderOutput) -> Option<String> {
+    let n = f64::from(out.stats.iterations.max(1));
+    let ms = |s: f64| format!("{:.1}", 1e3 * s / n);
+    let di = out.restir_di?.pass_seconds;
+    let mut line = format!(
+        "ms per iteration: gbuffer {}, DI candidates {}, visibility {}, temporal {}, spatial {}, shading {}",
+        ms(di.gbuffer),
+        ms(di.initial_candidates),
+        ms(di.visibility),
+        ms(di.temporal),
+        ms(di.spatial),
+        ms(di.shading)
+    );
+    if let Some(gi) = out.restir_gi.map(|g| g.pass_seconds) {
+        line += &format!(
+            "; GI initial {}, temporal {}, spatial {}, shading {}",
+            ms(gi.initial_sample),
+            ms(gi.temporal),
+            ms(gi.spatial),
+            ms(gi.shading)
+        );
+    }
+    Some(line)
 }
 
 fn generate(args: GenerateArgs) -> Result<()> {

@@ -30,8 +30,11 @@ pub enum restir_integrator {
     /// The reference path tracer (next-event estimation with MIS).
     RESTIR_INTEGRATOR_PATH = 0,
     /// ReSTIR direct illumination with its default settings (`max_depth` must stay at its
-    /// default: it applies to the path tracer only).
+    /// default: it applies to the path tracer and RESTIR_INTEGRATOR_RESTIR only).
     RESTIR_INTEGRATOR_RESTIR_DI = 1,
+    /// ReSTIR DI for the direct light and ReSTIR GI for the indirect light, with their default
+    /// settings: the complete image, converging to the path tracer's at the same `max_depth`.
+    RESTIR_INTEGRATOR_RESTIR = 2,
 }
 
 /// Light samplers for next-event estimation (the `light_sampler` field). Stable values.
@@ -74,7 +77,8 @@ pub struct restir_render_settings {
     pub threads: u32,
     /// A `restir_integrator` value. Default RESTIR_INTEGRATOR_PATH.
     pub integrator: u32,
-    /// Longest path in bounces (1 = direct lighting only), path tracer only. Default 8.
+    /// Longest path in bounces (1 = direct lighting only), for the path tracer and
+    /// RESTIR_INTEGRATOR_RESTIR. Default 8.
     pub max_depth: u32,
     /// A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_POWER.
     pub light_sampler: u32,
@@ -234,9 +238,26 @@ pub(super) unsafe fn render_settings(
                 .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
             IntegratorSettings::RestirDi(r)
         }
+        v if v == restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32 => {
+            let di = integrators::RestirDiSettings {
+                light_sampler,
+                ..integrators::RestirDiSettings::default()
+            };
+            let gi = integrators::RestirGiSettings {
+                max_depth: s.max_depth,
+                light_sampler,
+                ..integrators::RestirGiSettings::default()
+            };
+            di.validate()
+                .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
+            gi.validate()
+                .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
+            IntegratorSettings::Restir(integrators::RestirSettings { di, gi })
+        }
         v => {
             return Err(CapiError::InvalidArgument(format!(
-                "settings.integrator {v} is not a restir_integrator (0 path, 1 restir-di)"
+                "settings.integrator {v} is not a restir_integrator (0 path, 1 restir-di, 2 \
+                 restir)"
             )))
         }
     };

@@ -759,6 +759,14 @@ fn restir_di_renders_and_exr_io_errors_are_reported() {
     let r = render_buffer(&ctx, &scene, &s, &mut buf);
     assert_eq!(r, restir_result::RESTIR_INVALID_ARGUMENT);
     assert!(ctx.error().contains("max_depth"), "{}", ctx.error());
+    // The complete image: ReSTIR DI and GI, at the path tracer's max_depth.
+    s.integrator = restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32;
+    let r = render_buffer(&ctx, &scene, &s, &mut buf);
+    assert_eq!(r, restir_result::RESTIR_OK, "{}", ctx.error());
+    assert!(
+        buf.chunks_exact(4).any(|p| p[0] > 0.0),
+        "expected ReSTIR to light the floor, every pixel is black"
+    );
     let s = small_settings();
     let path = c"/nonexistent-dir-of-restir/out.exr";
     // SAFETY: live handles and valid strings.
@@ -820,6 +828,13 @@ fn default_settings_are_the_library_defaults() {
     assert_eq!(
         rs.integrator,
         IntegratorSettings::RestirDi(RestirDiSettings::default())
+    );
+    s.integrator = restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32;
+    // SAFETY: as above.
+    let rs = unsafe { render_settings(&s, &*scene.0) }.expect("default settings are valid");
+    assert_eq!(
+        rs.integrator,
+        IntegratorSettings::Restir(crate::integrators::RestirSettings::default())
     );
     // The header documents the same defaults.
     let header = include_str!("../../include/restir.h");

@@ -134,6 +134,8 @@ pub struct Reference {
     pub runs: Vec<Vec<f64>>,
     /// The pixels tested (those that never see an emitter directly).
     pub mask: Vec<bool>,
+    /// The layer compared.
+    pub layer: Layer,
 }
 
 /// The reference of `layer` by the path tracer with `path` settings, for a camera that moves
@@ -188,6 +190,7 @@ pub fn reference_along(
         cameras,
         runs,
         mask,
+        layer,
     }
 }
 

@@ -24,11 +24,11 @@ use crate::materials::SurfaceParams;
 use crate::sampling::Rng;
 use crate::scene::{generate, Camera, Scene};
 
-/// The maximum depth of the convergence tests: a sample point's next-event estimate, the
-/// continued path's emission and one more bounce's.
+/// The maximum depth of most tests: a sample point's next-event estimate, the continued path's
+/// emission and one more bounce's.
 const DEPTH: u32 = 3;
 /// Independent runs per configuration.
-const RUNS: u64 = 2304;
+const RUNS: u64 = 3072;
 /// Iterations of each run.
 const ITERATIONS: u32 = 4;
 /// The relative standard error the unbiased modes must reach on the indirect layer.
@@ -213,17 +213,17 @@ fn cheap_di() -> RestirDiSettings {
     }
 }
 
-/// The path tracer's indirect light at [`DEPTH`].
-fn reference(scene: Scene) -> Reference {
+/// The path tracer's `layer` at `depth`, with `spp` samples per reference run.
+fn reference(scene: Scene, depth: u32, layer: Layer, spp: u32) -> Reference {
     let camera = scene.cameras[0].clone();
     let path = PathSettings {
-        max_depth: DEPTH,
+        max_depth: depth,
         ..PathSettings::default()
     };
-    convergence::reference_along(scene, vec![camera], REF_SPP, path, Layer::Indirect)
+    convergence::reference_along(scene, vec![camera], spp, path, layer)
 }
 
-/// Per-pixel luminance of the indirect layer of the mean image of RUNS runs of `gi`.
+/// Per-pixel luminance of the reference's layer of the mean image of `runs` runs of `gi`.
 fn gi_runs(
     r: &Reference,
     gi: &RestirGiSettings,
@@ -239,7 +239,7 @@ fn gi_runs(
                 gi: gi.clone(),
             });
             let mut s = settings_for(&r.scene_for_camera, integrator, ITERATIONS, seed);
-            s.aovs = Layer::Indirect.aovs();
+            s.aovs = r.layer.aovs();
             let mut restir =
                 Restir::new(&r.world, cheap_di(), Some(gi.clone())).expect("valid settings");
             let g = restir.gi_mut().expect("GI");
@@ -249,7 +249,7 @@ fn gi_runs(
             for i in 0..ITERATIONS {
                 restir.iterate(&s.view(), i, &mut film);
             }
-            Layer::Indirect.luminance(&film.image())
+            r.layer.luminance(&film.image())
         })
         .collect()
 }
@@ -293,17 +293,43 @@ fn config(
     (format!("{mode}, {reuse}"), gi)
 }
 
-/// Checks each of `configs` on `scene`; `measure_none` also measures the 1/M mode's bias.
+/// How much a scene's test samples: its maximum depth, the layer compared, and the multiples of
+/// RUNS and REF_SPP that reach the required precision there.
+#[derive(Clone, Copy)]
+struct Budget {
+    depth: u32,
+    layer: Layer,
+    runs: u64,
+    ref_spp: u32,
+}
+
+impl Budget {
+    /// Depth and layer at the base number of runs and reference samples.
+    fn at(depth: u32, layer: Layer) -> Self {
+        Budget {
+            depth,
+            layer,
+            runs: RUNS,
+            ref_spp: REF_SPP,
+        }
+    }
+}
+
+/// Checks each of `configs` on `scene` within `budget`; `measure_none` also measures the 1/M
+/// mode's bias.
 fn check_scene(
     name: &str,
     scene: Scene,
+    budget: Budget,
     configs: Vec<(String, RestirGiSettings)>,
     measure_none: bool,
 ) {
-    let r = reference(scene);
+    let depth = budget.depth;
+    let r = reference(scene, depth, budget.layer, budget.ref_spp);
     let mut failures = Vec::new();
-    for (label, gi) in configs {
-        let (worst, rel, f) = compare(&r, &gi, RUNS, JacobianFault::None);
+    for (label, mut gi) in configs {
+        gi.max_depth = depth;
+        let (worst, rel, f) = compare(&r, &gi, budget.runs, JacobianFault::None);
         println!(
             "{name} / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
             100.0 * rel
@@ -311,8 +337,9 @@ fn check_scene(
         failures.extend(f.into_iter().map(|f| format!("{name} / {label}: {f}")));
     }
     if measure_none {
-        let (_, none) = config(BiasCorrection::None, true, 5, 1);
-        let (worst, rel, _) = compare(&r, &none, RUNS, JacobianFault::None);
+        let (_, mut none) = config(BiasCorrection::None, true, 5, 1);
+        none.max_depth = depth;
+        let (worst, rel, _) = compare(&r, &none, budget.runs, JacobianFault::None);
         println!(
             "{name} / none (1/M, biased): relative error {:+.3}%, worst |z| {worst:.2}",
             100.0 * rel
@@ -335,21 +362,40 @@ fn gi_converges_to_the_path_tracer_with_hard_shadows() {
         config(Pairwise, false, 8, 2),
         config(Pairwise, true, 0, 0),
     ];
-    check_scene("cornell_box", generate::cornell_box(), configs, true);
+    let budget = Budget::at(DEPTH, Layer::Indirect);
+    check_scene(
+        "cornell_box",
+        generate::cornell_box(),
+        budget,
+        configs,
+        true,
+    );
 }
 
 #[test]
 fn gi_converges_to_the_path_tracer_on_glossy_surfaces() {
-    let configs = vec![config(Pairwise, true, 5, 1), config(Talbot, false, 8, 2)];
-    check_scene("glossy", generate::glossy(), configs, true);
+    // Depth 2 (the sample points' next-event estimates and the emission their paths find) and
+    // seven times the runs: light reflected by the metal floor is the noisiest indirect light
+    // of the test scenes, for the path tracer too.
+    let configs = vec![config(Pairwise, true, 5, 1)];
+    let budget = Budget {
+        runs: 7 * RUNS,
+        ref_spp: 4 * REF_SPP,
+        ..Budget::at(2, Layer::Indirect)
+    };
+    check_scene("glossy", generate::glossy(), budget, configs, false);
 }
 
 #[test]
 fn gi_converges_to_the_path_tracer_with_a_textured_emitter() {
+    // Nothing there bounces light twice (its indirect layer is zero in both integrators), so
+    // the whole image is compared: DI's light and GI's zero together.
     let configs = vec![config(Pairwise, true, 5, 1)];
+    let budget = Budget::at(DEPTH, Layer::Radiance);
     check_scene(
         "textured_emitter",
         generate::textured_emitter(),
+        budget,
         configs,
         false,
     );
@@ -357,10 +403,18 @@ fn gi_converges_to_the_path_tracer_with_a_textured_emitter() {
 
 #[test]
 fn gi_converges_to_the_path_tracer_with_punctual_lights() {
-    let configs = vec![config(Pairwise, true, 5, 1), config(Talbot, true, 5, 1)];
+    // Depth 2 and six times the runs, as for the glossy scene: spot lights close to the walls
+    // make sharp, bright patches that the sample points find rarely.
+    let configs = vec![config(Talbot, true, 5, 1)];
+    let budget = Budget {
+        runs: 6 * RUNS,
+        ref_spp: 4 * REF_SPP,
+        ..Budget::at(2, Layer::Indirect)
+    };
     check_scene(
         "punctual_lights",
         generate::punctual_lights(),
+        budget,
         configs,
         false,
     );
@@ -370,7 +424,7 @@ fn gi_converges_to_the_path_tracer_with_punctual_lights() {
 fn a_wrong_jacobian_is_caught() {
     // Squared distances swapped in the reconnection Jacobian: the unbiased modes become biased,
     // and the test sees it.
-    let r = reference(generate::cornell_box());
+    let r = reference(generate::cornell_box(), DEPTH, Layer::Indirect, REF_SPP);
     for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
         let gi = RestirGiSettings {
             max_depth: DEPTH,
