@@ -335,8 +335,8 @@ fn bench(args: BenchArgs) -> Result<()> {
 #[derive(Args)]
 struct GenerateArgs {
     /// Which scene: default, cornell-box, punctual-lights, textured-emitter, many-light-room,
-    /// glossy, or many-lights (with --emissive); or test-scenes: every scene checked in under
-    /// scenes/, written into the folder --output.
+    /// glossy, window-room, or many-lights (with --emissive); or test-scenes: every scene
+    /// checked in under scenes/, written into the folder --output.
     #[arg(long, default_value = "many-lights")]
     kind: String,
     /// Emissive triangles for --kind many-lights [default: 1000].
@@ -541,6 +541,7 @@ fn generate(args: GenerateArgs) -> Result<()> {
         "textured-emitter" => g::textured_emitter(),
         "many-light-room" => g::many_light_room(),
         "glossy" => g::glossy(),
+        "window-room" => g::window_room(),
         "many-lights" => {
             let emissive = args.emissive.unwrap_or(1000);
             if emissive == 0 || emissive > 50_000_000 {

@@ -86,8 +86,8 @@ fn scenes_with_references() -> Vec<(PathBuf, PathBuf)> {
 fn every_scene_matches_its_reference() {
     let list = scenes_with_references();
     assert!(
-        list.len() >= 5,
-        "expected the five test scenes to have references, found {}",
+        list.len() >= 6,
+        "expected the six test scenes to have references, found {}",
         list.len()
     );
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("references");

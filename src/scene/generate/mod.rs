@@ -22,20 +22,24 @@
 //! | [`many_light_room`] | a room with 320 small emitters over two decades of radiance |
 //! | [`glossy`] | a rough metallic floor and a rough dielectric sphere |
 //! | [`softbox_among_lamps`] | a dim softbox among bright lamps that light nothing seen: robustness |
+//! | [`window_room`] | a closed room lit only by the sun through one window: indirect lighting |
 //!
 //! The shared vocabulary (materials, the emitter palette, the mesh builder, rooms, cameras,
 //! placing) lives here; each generator has its own file: [`default_scene`] in `default_room`,
-//! [`many_lights()`] in `many_lights`, the small test scenes in `test_scenes`.
+//! [`many_lights()`] in `many_lights`, the small test scenes in `test_scenes`, [`window_room`]
+//! (also a test scene) in `window_room`.
 
 mod default_room;
 mod many_lights;
 mod softbox;
 mod test_scenes;
+mod window_room;
 
 pub use default_room::default_scene;
 pub use many_lights::{many_lights, MANY_LIGHTS_POWER};
 pub use softbox::{softbox_among_lamps, LAMP_RADIANCE, SOFTBOX_RADIANCE};
 pub use test_scenes::{cornell_box, glossy, many_light_room, punctual_lights, textured_emitter};
+pub use window_room::window_room;
 
 use std::f32::consts::{PI, TAU};
 
@@ -467,6 +471,7 @@ pub fn test_scenes() -> Vec<(&'static str, Scene)> {
         ("textured_emitter", textured_emitter()),
         ("many_light_room", many_light_room()),
         ("glossy", glossy()),
+        ("window_room", window_room()),
     ]
 }
 
