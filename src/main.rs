@@ -810,7 +810,8 @@ mod tests {
         assert!(a.restir.any(), "--no-temporal not seen as a ReSTIR flag");
         let e = render(a).expect_err("--no-temporal with the path tracer accepted");
         assert!(
-            e.to_string().contains("need --integrator restir-di"),
+            e.to_string()
+                .contains("need --integrator restir or restir-di"),
             "got: {e}"
         );
         let Command::Render(a) = parse(&["restir", "render"]).expect("parse") else {
@@ -902,6 +903,8 @@ mod tests {
             let long = format!("--{}", arg.get_long().expect("a long flag"));
             let integrator = if *id == "max_depth" {
                 "path"
+            } else if id.starts_with("gi_") {
+                "restir"
             } else {
                 "restir-di"
             };
@@ -953,6 +956,7 @@ mod tests {
         let mut table = bench_defaults();
         table.extend(RestirArgs::library_defaults());
         table.retain(|(id, _)| *id != "bias_correction"); // bench rejects it
+        table.retain(|(id, _)| !id.starts_with("gi_")); // so far, bench rejects them too
         for (id, value) in &table {
             let arg = bench
                 .get_arguments()

@@ -21,7 +21,7 @@ use crate::sampling::warp::{
 use crate::sampling::Rng;
 use crate::world::{offset_origin, World};
 
-use super::sample::{Continuation, GiSample};
+use super::sample::{reconnectable, Continuation, GiSample, Outgoing};
 use super::shift::GiReservoir;
 use super::STAGE_INITIAL;
 
@@ -117,6 +117,28 @@ fn sample_point(
         return (None, rays);
     };
     let surface = material.resolve(&scene.textures, &si.uvs);
+    if !reconnectable(&surface) {
+        // A glossy sample point: the path tracer's estimate of the light it reflects toward
+        // this primary hit (its own emission excluded: that is direct light), from x_s on.
+        let state = PathState {
+            ray,
+            depth: 1,
+            beta: Vec3::ONE,
+            prev_pdf_bsdf: bs.pdf_solid_angle,
+            prev_p: domain.p,
+        };
+        let traced = tracer.trace(state, rng, None);
+        rays += traced.rays;
+        let l = traced.indirect();
+        let y = GiSample {
+            p: si.p,
+            ng,
+            ns,
+            surface,
+            outgoing: Outgoing::Fixed(if l.is_finite() { l } else { Vec3::ZERO }),
+        };
+        return (Some((y, bs.pdf_solid_angle)), rays);
+    }
     let mut paths = [Continuation {
         wi: Vec3::Z,
         r: Vec3::ZERO,
@@ -175,7 +197,7 @@ fn sample_point(
         ng,
         ns,
         surface,
-        paths,
+        outgoing: Outgoing::Reconnectable(paths),
     };
     (Some((y, bs.pdf_solid_angle)), rays)
 }

@@ -19,6 +19,14 @@
 //! at x_s (docs/restir.md §11). A BSDF-sampled continuation would not be: its density depends
 //! on the direction toward x_1 and changes under the shift.
 //!
+//! Cosine sampling is poor where the BSDF at x_s has a sharp lobe (a polished metal showing the
+//! lamps would flicker with fireflies), so a *glossy* sample point (GGX α below
+//! [`RECONNECT_MIN_ALPHA`] with a specular lobe) is sampled as the path tracer would, BSDF
+//! sampling and MIS included, and its light is stored as one radiance toward its own primary
+//! hit ([`Outgoing::Fixed`]). Such a sample cannot be shifted: the shift fails for it between
+//! any two different domains, a rule that belongs to the sample and so holds both ways, which
+//! keeps the MIS weights of reuse consistent (it is used only where it was drawn).
+//!
 //! The target at a domain q (solid angle measure at q, direction ω toward x_s) is
 //! `p̂_q(y) = luminance(f_q(ω) |cos θ_q| L̂(x_s → q))`, unshadowed; emission of x_s itself is
 //! direct light and belongs to ReSTIR DI.
@@ -28,6 +36,17 @@ use glam::Vec3;
 use crate::integrators::domain::Domain;
 use crate::materials::{Bsdf, SurfaceParams};
 
+/// Smallest GGX α of a sample point whose specular lobe still lets the reconnection shift
+/// reuse it (roughness ≈ 0.45); a Lambertian point (no specular lobe) always does.
+pub const RECONNECT_MIN_ALPHA: f32 = 0.2;
+
+/// Whether a sample point with `surface` is reused by reconnection (its continuations cosine-
+/// sampled) rather than path-traced for its own pixel only.
+pub fn reconnectable(surface: &SurfaceParams) -> bool {
+    let lambertian = surface.metallic == 0.0 && surface.specular == 0.0;
+    lambertian || surface.roughness * surface.roughness >= RECONNECT_MIN_ALPHA
+}
+
 /// One path continuing from a sample point: its direction there and its weighted radiance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Continuation {
@@ -36,6 +55,17 @@ pub struct Continuation {
     /// `R_k`: the continuation's radiance estimate, cosine and density included, BSDF at x_s
     /// excluded (RGB).
     pub r: Vec3,
+}
+
+/// The light leaving a sample point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outgoing {
+    /// The next-event estimate and the continued path (absent ones have `r = 0`): the light
+    /// toward any point on the sampled side (a reconnectable sample point).
+    Reconnectable([Continuation; 2]),
+    /// The light reflected toward the sample's own primary hit (a glossy sample point, never
+    /// shifted).
+    Fixed(Vec3),
 }
 
 /// A ReSTIR GI sample: a sample point and the light leaving it.
@@ -49,8 +79,8 @@ pub struct GiSample {
     pub ns: Vec3,
     /// The material at x_s, textures resolved.
     pub surface: SurfaceParams,
-    /// The next-event estimate and the continued path (absent ones have `r = 0`).
-    pub paths: [Continuation; 2],
+    /// The light leaving x_s.
+    pub outgoing: Outgoing,
 }
 
 /// A GI sample's integrand at a domain.
@@ -67,20 +97,30 @@ pub struct GiContribution {
 }
 
 impl GiSample {
+    /// Whether the reconnection shift may move this sample to another domain.
+    pub fn is_reconnectable(&self) -> bool {
+        matches!(self.outgoing, Outgoing::Reconnectable(_))
+    }
+
     /// The radiance leaving x_s toward the unit direction `wo` (pointing away from x_s),
     /// `L̂ = Σ_k f_s(wo, ω_k) R_k`; zero when `wo` is on the other side of x_s than the
-    /// continuations.
+    /// continuations. For a fixed sample, its light toward its own primary hit.
     pub fn radiance_toward(&self, wo: Vec3) -> Vec3 {
         if wo.dot(self.ng) <= 0.0 {
             return Vec3::ZERO;
         }
-        let bsdf = Bsdf::new(&self.surface, self.ns);
-        let wo_local = bsdf.to_local(wo);
-        self.paths
-            .iter()
-            .filter(|c| c.r != Vec3::ZERO)
-            .map(|c| bsdf.eval_with_local_wo(wo_local, c.wi) * c.r)
-            .sum()
+        match &self.outgoing {
+            Outgoing::Fixed(l) => *l,
+            Outgoing::Reconnectable(paths) => {
+                let bsdf = Bsdf::new(&self.surface, self.ns);
+                let wo_local = bsdf.to_local(wo);
+                paths
+                    .iter()
+                    .filter(|c| c.r != Vec3::ZERO)
+                    .map(|c| bsdf.eval_with_local_wo(wo_local, c.wi) * c.r)
+                    .sum()
+            }
+        }
     }
 
     /// The unshadowed integrand of this sample at `domain`, `None` where it is zero (x_s below

@@ -100,6 +100,11 @@ impl Resampling for GiShift<'_> {
         from: &Domain,
         to: &Domain,
     ) -> Option<Shifted<GiSample, GiContribution>> {
+        // A glossy sample point stays where it was drawn (docs/restir.md §11).
+        let same_domain = from.p == to.p && from.wo == to.wo;
+        if !same_domain && !y.is_reconnectable() {
+            return None;
+        }
         let c = y.contribution_at(to)?;
         let jacobian = self.jacobian(y, from.p, to.p);
         (jacobian > 0.0).then_some(Shifted {

@@ -47,10 +47,12 @@ fn lambert_sample(p: Vec3, n: Vec3) -> GiSample {
             specular: 0.0,
             specular_color: Vec3::ONE,
         },
-        paths: [Continuation {
-            wi: n,
-            r: Vec3::ONE,
-        }; 2],
+        outgoing: Outgoing::Reconnectable(
+            [Continuation {
+                wi: n,
+                r: Vec3::ONE,
+            }; 2],
+        ),
     }
 }
 
@@ -153,10 +155,16 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
         let Some(sample) = r0.sample().filter(|_| r0.is_usable()) else {
             continue;
         };
+        // A glossy sample point is only ever its own domain's: the other inputs hold nothing.
         let reservoirs: Vec<GiReservoir> = picked
             .iter()
-            .map(|d| {
+            .enumerate()
+            .map(|(i, d)| {
                 let mut r = GiReservoir::default();
+                if i > 0 && !sample.is_reconnectable() {
+                    r.reservoir.m = 1.0;
+                    return r;
+                }
                 r.reservoir.y = Some(sample);
                 r.reservoir.big_w = 1.0;
                 let seen = technique
@@ -375,12 +383,12 @@ fn gi_converges_to_the_path_tracer_with_hard_shadows() {
 #[test]
 fn gi_converges_to_the_path_tracer_on_glossy_surfaces() {
     // Depth 2 (the sample points' next-event estimates and the emission their paths find) and
-    // seven times the runs: light reflected by the metal floor is the noisiest indirect light
-    // of the test scenes, for the path tracer too.
+    // ten times the runs: light reflected by the metal floor is the noisiest indirect light of
+    // the test scenes, for the path tracer too (relative variance ≈ 55 per path).
     let configs = vec![config(Pairwise, true, 5, 1)];
     let budget = Budget {
-        runs: 7 * RUNS,
-        ref_spp: 4 * REF_SPP,
+        runs: 10 * RUNS,
+        ref_spp: 6 * REF_SPP,
         ..Budget::at(2, Layer::Indirect)
     };
     check_scene("glossy", generate::glossy(), budget, configs, false);
@@ -403,11 +411,11 @@ fn gi_converges_to_the_path_tracer_with_a_textured_emitter() {
 
 #[test]
 fn gi_converges_to_the_path_tracer_with_punctual_lights() {
-    // Depth 2 and six times the runs, as for the glossy scene: spot lights close to the walls
+    // Depth 2 and eight times the runs, as for the glossy scene: spot lights close to the walls
     // make sharp, bright patches that the sample points find rarely.
     let configs = vec![config(Talbot, true, 5, 1)];
     let budget = Budget {
-        runs: 6 * RUNS,
+        runs: 8 * RUNS,
         ref_spp: 4 * REF_SPP,
         ..Budget::at(2, Layer::Indirect)
     };
