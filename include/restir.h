@@ -69,8 +69,11 @@ typedef enum restir_integrator {
   // The reference path tracer (next-event estimation with MIS).
   RESTIR_INTEGRATOR_PATH = 0,
   // ReSTIR direct illumination with its default settings (`max_depth` must stay at its
-  // default: it applies to the path tracer only).
+  // default: it applies to the path tracer and RESTIR_INTEGRATOR_RESTIR only).
   RESTIR_INTEGRATOR_RESTIR_DI = 1,
+  // ReSTIR DI for the direct light and ReSTIR GI for the indirect light, with their default
+  // settings: the complete image, converging to the path tracer's at the same `max_depth`.
+  RESTIR_INTEGRATOR_RESTIR = 2,
 } restir_integrator;
 
 // Light samplers for next-event estimation (the `light_sampler` field). Stable values.
@@ -111,7 +114,8 @@ typedef struct restir_render_settings {
   uint32_t threads;
   // A `restir_integrator` value. Default RESTIR_INTEGRATOR_PATH.
   uint32_t integrator;
-  // Longest path in bounces (1 = direct lighting only), path tracer only. Default 8.
+  // Longest path in bounces (1 = direct lighting only), for the path tracer and
+  // RESTIR_INTEGRATOR_RESTIR. Default 8.
   uint32_t max_depth;
   // A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_POWER.
   uint32_t light_sampler;

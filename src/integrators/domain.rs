@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::integrators::gbuffer::GBufferTexel;
 use crate::lights::luminance;
-use crate::materials::Bsdf;
+use crate::materials::{Bsdf, WoTerms};
 use crate::world::World;
 
 /// Stage 1 (second half): the shading domain of every pixel, its material resolved once for
@@ -38,6 +38,8 @@ pub struct Domain {
     pub wo_local: Vec3,
     /// The BSDF of the resolved material at the hit, around `ns`.
     pub bsdf: Bsdf,
+    /// What the BSDF's sampling density needs of `wo` (computed once).
+    pub wo_terms: WoTerms,
 }
 
 impl Domain {
@@ -48,12 +50,14 @@ impl Domain {
         }
         let material = world.scene.materials.get(t.material as usize)?;
         let bsdf = Bsdf::new(&material.resolve(&world.scene.textures, &t.uvs), t.ns);
+        let wo_local = bsdf.to_local(t.wo);
         Some(Domain {
             p: t.p,
             ng: t.ng,
             ns: t.ns,
             wo: t.wo,
-            wo_local: bsdf.to_local(t.wo),
+            wo_local,
+            wo_terms: bsdf.wo_terms(wo_local),
             bsdf,
         })
     }

@@ -58,6 +58,17 @@ pub struct BsdfSample {
     pub pdf_solid_angle: f32,
 }
 
+/// The parts of [`Bsdf::pdf_solid_angle`] that depend on ωo alone ([`Bsdf::wo_terms`]).
+#[derive(Clone, Copy, Debug)]
+pub struct WoTerms {
+    /// ωo in the local frame.
+    wo: Vec3,
+    /// Probability of sampling the specular lobe.
+    p_spec: f32,
+    /// Smith G1(ωo).
+    g1: f32,
+}
+
 /// The BRDF at one surface point, in the frame of its shading normal.
 ///
 /// Directions are world-space unit vectors pointing away from the surface. Reflection only:
@@ -224,10 +235,34 @@ impl Bsdf {
 
     /// Solid-angle density of [`Bsdf::sample`] in the local frame.
     fn pdf_local(&self, wo: Vec3, wi: Vec3) -> f32 {
+        self.pdf_with_local(&self.wo_terms(wo), wi)
+    }
+
+    /// What the density of [`Bsdf::sample`] needs of one local ωo: computed once per shading
+    /// point, it makes [`Bsdf::pdf_with`] cheaper when one ωo meets many ωi.
+    pub fn wo_terms(&self, wo_local: Vec3) -> WoTerms {
+        WoTerms {
+            wo: wo_local,
+            p_spec: if wo_local.z > 0.0 {
+                self.specular_probability(wo_local)
+            } else {
+                0.0
+            },
+            g1: ggx_g1(self.alpha, wo_local.z),
+        }
+    }
+
+    /// [`Bsdf::pdf_solid_angle`] for the ωo of `terms` and a world-space `wi`: the same value.
+    pub fn pdf_with(&self, terms: &WoTerms, wi: Vec3) -> f32 {
+        self.pdf_with_local(terms, self.frame.to_local(wi))
+    }
+
+    fn pdf_with_local(&self, terms: &WoTerms, wi: Vec3) -> f32 {
+        let wo = terms.wo;
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return 0.0;
         }
-        let p_spec = self.specular_probability(wo);
+        let p_spec = terms.p_spec;
         let pdf_diffuse = pdf_cosine_hemisphere(wi.z);
         if p_spec <= 0.0 {
             return pdf_diffuse;
@@ -236,7 +271,7 @@ impl Bsdf {
         // reflection Jacobian 1 / (4 wo·h).
         let h = (wo + wi).normalize();
         let pdf_specular = if wo.dot(h) > 0.0 {
-            ggx_g1(self.alpha, wo.z) * ggx_d(self.alpha, h.z) / (4.0 * wo.z)
+            terms.g1 * ggx_d(self.alpha, h.z) / (4.0 * wo.z)
         } else {
             0.0
         };

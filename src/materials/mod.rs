@@ -4,7 +4,7 @@
 pub mod bsdf;
 pub mod texture;
 
-pub use bsdf::{Bsdf, BsdfSample};
+pub use bsdf::{Bsdf, BsdfSample, WoTerms};
 
 pub use texture::{
     srgb_to_linear, srgb_to_linear_vec3, Texture, TextureError, TextureRef, WrapMode,

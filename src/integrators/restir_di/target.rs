@@ -96,7 +96,7 @@ impl Domain {
         if world.lights.is_delta(y.light) || !c.dist.is_finite() {
             return 0.0;
         }
-        self.bsdf.pdf_solid_angle(self.wo, c.wi) * y.n.dot(c.wi).abs() / (c.dist * c.dist)
+        self.bsdf.pdf_with(&self.wo_terms, c.wi) * y.n.dot(c.wi).abs() / (c.dist * c.dist)
     }
 }
 
