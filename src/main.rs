@@ -40,8 +40,10 @@ enum Command {
     },
     /// Write a generated scene (the default room, test scenes, or a many-light scene) as glTF.
     Generate(GenerateArgs),
-    /// Equal-time benchmark of ReSTIR DI against the path tracer on many-light scenes; writes a
-    /// Markdown results file [default: bench/results-MACHINE.md].
+    /// Equal-time benchmark of ReSTIR DI against the path tracer on many-light scenes, or with
+    /// --gi of restir (ReSTIR DI and GI) against the path tracer on the default scene and a room
+    /// lit through a window; writes a Markdown results file [default:
+    /// bench/results-MACHINE.md, with --gi bench/results-gi-MACHINE.md].
     Bench(BenchArgs),
 }
 
@@ -253,20 +255,24 @@ fn with_library_defaults(cmd: clap::Command) -> clap::Command {
         })
 }
 
-/// The benchmark settings' flags and their defaults, as `restir bench`'s help shows them.
+/// The benchmark settings' flags and their defaults, as `restir bench`'s help shows them: the
+/// options of both modes, of the many-light mode only, and of `--gi` only.
 fn bench_defaults() -> Vec<(&'static str, String)> {
-    let d = bench::BenchSettings::default();
-    let lights: Vec<String> = d.lights.iter().map(usize::to_string).collect();
+    let c = bench::EqualTimeSettings::default();
+    let lights = bench::BenchSettings::default();
+    let gi = bench::GiBenchSettings::default();
+    let counts: Vec<String> = lights.lights.iter().map(usize::to_string).collect();
     vec![
-        ("lights", lights.join(",")),
-        ("width", d.width.to_string()),
-        ("height", d.height.to_string()),
-        ("seconds", d.seconds.to_string()),
-        ("reference_spp", d.reference_spp.to_string()),
-        ("seed", d.seed.to_string()),
-        ("scene_seed", d.scene_seed.to_string()),
-        ("threads", d.threads.to_string()),
-        ("repeat", d.repeat.to_string()),
+        ("lights", counts.join(",")),
+        ("width", c.width.to_string()),
+        ("height", c.height.to_string()),
+        ("seconds", c.seconds.to_string()),
+        ("reference_spp", c.reference_spp.to_string()),
+        ("seed", c.seed.to_string()),
+        ("scene_seed", lights.scene_seed.to_string()),
+        ("threads", c.threads.to_string()),
+        ("repeat", c.repeat.to_string()),
+        ("max_depth", gi.max_depth.to_string()),
     ]
 }
 
@@ -281,7 +287,12 @@ fn render_defaults() -> Vec<(&'static str, String)> {
 
 #[derive(Args)]
 struct BenchArgs {
-    /// Emissive triangle counts, a comma list.
+    /// The GI benchmark: restir (ReSTIR DI and GI) against the path tracer on the default scene
+    /// and a room lit by the sun through a window, instead of the many-light benchmark of
+    /// ReSTIR DI.
+    #[arg(long)]
+    gi: bool,
+    /// Emissive triangle counts, a comma list (many-light benchmark only).
     #[arg(long, value_delimiter = ',')]
     lights: Option<Vec<usize>>,
     /// Image width in pixels.
@@ -299,7 +310,7 @@ struct BenchArgs {
     /// Seed of the renders.
     #[arg(long)]
     seed: Option<u64>,
-    /// Seed of the scene generator.
+    /// Seed of the scene generator (many-light benchmark only).
     #[arg(long)]
     scene_seed: Option<u64>,
     /// Worker threads (0 = every core).
@@ -308,13 +319,27 @@ struct BenchArgs {
     /// Equal-time measurements per method with different seeds; the median is reported.
     #[arg(long)]
     repeat: Option<u32>,
-    /// Markdown results file [default: bench/results-MACHINE.md].
+    /// Longest path in bounces of every render of --gi: the reference, the path tracer and
+    /// restir (the many-light benchmark is direct light only).
+    #[arg(long)]
+    max_depth: Option<u32>,
+    /// Markdown results file [default: bench/results-MACHINE.md, with --gi
+    /// bench/results-gi-MACHINE.md].
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// The settings of the RIS and ReSTIR DI rows (each ReSTIR row chooses its own
-    /// --bias-correction).
+    /// --bias-correction), or with --gi of the restir row (DI and GI options).
     #[command(flatten)]
     restir: RestirArgs,
+}
+
+/// What `restir bench` runs: the many-light benchmark or, with `--gi`, the GI benchmark.
+#[derive(Debug, PartialEq)]
+enum BenchMode {
+    /// ReSTIR DI on many-light scenes.
+    Lights(bench::BenchSettings),
+    /// `restir` on scenes with strong indirect light.
+    Gi(bench::GiBenchSettings),
 }
 
 /// The command line as typed, program name shortened to `restir`, arguments with spaces quoted.
@@ -330,52 +355,104 @@ fn quoted_command_line() -> String {
     words.join(" ")
 }
 
-/// The benchmark settings of `restir bench` with `args`.
-fn bench_settings(args: &BenchArgs) -> Result<bench::BenchSettings> {
-    use bench::BenchSettings;
-    if args.restir.di.bias_correction.is_some() {
-        bail!("--bias-correction does not apply to bench: the ReSTIR rows are one per bias correction (none, talbot, pairwise)");
-    }
-    if args.restir.any_gi() {
-        bail!("the ReSTIR GI options do not apply to bench's many-light rows (direct light only)");
-    }
-    let d = BenchSettings::default();
-    let settings = BenchSettings {
-        lights: args.lights.clone().unwrap_or(d.lights),
+/// The benchmark `restir bench` with `args` runs, and its settings. Options of the other mode
+/// are errors, never ignored.
+fn bench_settings(args: &BenchArgs) -> Result<BenchMode> {
+    let d = bench::EqualTimeSettings::default();
+    let common = bench::EqualTimeSettings {
         width: args.width.unwrap_or(d.width),
         height: args.height.unwrap_or(d.height),
         seconds: args.seconds.unwrap_or(d.seconds),
         reference_spp: args.reference_spp.unwrap_or(d.reference_spp),
         seed: args.seed.unwrap_or(d.seed),
-        scene_seed: args.scene_seed.unwrap_or(d.scene_seed),
         threads: args.threads.unwrap_or(d.threads),
         repeat: args.repeat.unwrap_or(d.repeat),
-        restir: args.restir.overlay(d.restir),
     };
-    check_size(settings.width, settings.height)?;
-    settings.validate()?;
-    Ok(settings)
+    check_size(common.width, common.height)?;
+    let mode = if args.gi {
+        for (given, flag) in [
+            (args.lights.is_some(), "--lights"),
+            (args.scene_seed.is_some(), "--scene-seed"),
+        ] {
+            if given {
+                bail!("{flag} does not apply to bench --gi: it sets the many-light scenes, and --gi renders the default scene and a window room");
+            }
+        }
+        let d = bench::GiBenchSettings::default();
+        let settings = bench::GiBenchSettings {
+            common,
+            max_depth: args.max_depth.unwrap_or(d.max_depth),
+            restir: RestirSettings {
+                di: args.restir.overlay(d.restir.di),
+                gi: args.restir.gi.apply(d.restir.gi),
+            },
+        };
+        settings.validate()?;
+        BenchMode::Gi(settings)
+    } else {
+        if args.restir.di.bias_correction.is_some() {
+            bail!("--bias-correction does not apply to bench without --gi: the ReSTIR rows are one per bias correction (none, talbot, pairwise)");
+        }
+        if args.restir.any_gi() {
+            bail!("the ReSTIR GI options apply to bench --gi only (the many-light rows are direct light only)");
+        }
+        if args.max_depth.is_some() {
+            bail!("--max-depth applies to bench --gi only (the many-light rows are direct light only, max depth 1)");
+        }
+        let d = bench::BenchSettings::default();
+        let settings = bench::BenchSettings {
+            lights: args.lights.clone().unwrap_or(d.lights),
+            scene_seed: args.scene_seed.unwrap_or(d.scene_seed),
+            common,
+            restir: args.restir.overlay(d.restir),
+        };
+        settings.validate()?;
+        BenchMode::Lights(settings)
+    };
+    Ok(mode)
 }
 
 fn bench(args: BenchArgs) -> Result<()> {
-    use bench::MachineInfo;
-    let settings = bench_settings(&args)?;
+    let mode = bench_settings(&args)?;
+    let default_name = match mode {
+        BenchMode::Lights(_) => "results",
+        BenchMode::Gi(_) => "results-gi",
+    };
     let output = args.output.unwrap_or_else(|| {
-        PathBuf::from("bench").join(format!("results-{}.md", MachineInfo::detect().slug()))
+        let slug = bench::MachineInfo::detect().slug();
+        PathBuf::from("bench").join(format!("{default_name}-{slug}.md"))
     });
-    let report = bench::run(&settings, &quoted_command_line(), &mut |line| {
-        eprintln!("{line}")
-    })?;
+    let mut log = |line: &str| eprintln!("{line}");
+    let (markdown, printed) = match mode {
+        BenchMode::Lights(settings) => {
+            let report = bench::run(&settings, &quoted_command_line(), &mut log)?;
+            let mut printed = format!(
+                "{}\n{}\n{}",
+                report.table(),
+                report.timing_table(),
+                report.pass_table()
+            );
+            if let Some(g) = report.pass_growth_table() {
+                printed += &format!("\n{g}");
+            }
+            (report.to_markdown(), printed)
+        }
+        BenchMode::Gi(settings) => {
+            let report = bench::gi::run(&settings, &quoted_command_line(), &mut log)?;
+            let printed = format!(
+                "{}\n{}\n{}",
+                report.table(),
+                report.reference_table(),
+                report.pass_table()
+            );
+            (report.to_markdown(), printed)
+        }
+    };
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
     }
-    std::fs::write(&output, report.to_markdown()).with_context(|| output.display().to_string())?;
-    print!("{}", report.table());
-    println!("\n{}", report.timing_table());
-    println!("{}", report.pass_table());
-    if let Some(g) = report.pass_growth_table() {
-        println!("{g}");
-    }
+    std::fs::write(&output, markdown).with_context(|| output.display().to_string())?;
+    println!("{printed}");
     println!("-> {}", output.display());
     Ok(())
 }
@@ -714,10 +791,26 @@ mod tests {
         parse_cli(args).map(|c| c.command)
     }
 
-    fn bench_of(args: &[&str]) -> Result<bench::BenchSettings> {
+    fn mode_of(args: &[&str]) -> Result<BenchMode> {
         match parse(args)? {
             Command::Bench(a) => bench_settings(&a),
             _ => bail!("not a bench command"),
+        }
+    }
+
+    /// The settings of a many-light `restir bench` command line.
+    fn bench_of(args: &[&str]) -> Result<bench::BenchSettings> {
+        match mode_of(args)? {
+            BenchMode::Lights(s) => Ok(s),
+            BenchMode::Gi(_) => bail!("a --gi benchmark"),
+        }
+    }
+
+    /// The settings of a `restir bench --gi` command line.
+    fn gi_of(args: &[&str]) -> Result<bench::GiBenchSettings> {
+        match mode_of(args)? {
+            BenchMode::Gi(s) => Ok(s),
+            BenchMode::Lights(_) => bail!("a many-light benchmark"),
         }
     }
 
@@ -784,6 +877,138 @@ mod tests {
         );
         let e = bench_of(&["restir", "bench", "--m-cap", "0"]).expect_err("--m-cap 0 accepted");
         assert!(e.to_string().contains("m_cap"), "got: {e}");
+    }
+
+    #[test]
+    fn bench_gi_takes_the_common_restir_and_depth_flags() {
+        assert_eq!(
+            gi_of(&["restir", "bench", "--gi"]).expect("parse"),
+            bench::GiBenchSettings::default()
+        );
+        let s = gi_of(&[
+            "restir",
+            "bench",
+            "--gi",
+            "--width",
+            "32",
+            "--height",
+            "18",
+            "--seconds",
+            "0.5",
+            "--reference-spp",
+            "64",
+            "--seed",
+            "3",
+            "--threads",
+            "1",
+            "--repeat",
+            "2",
+            "--max-depth",
+            "4",
+            "--no-temporal",
+            "--bias-correction",
+            "talbot",
+            "--gi-temporal",
+            "false",
+            "--gi-m-cap",
+            "5",
+            "--gi-spatial-samples",
+            "3",
+            "--gi-radius",
+            "10",
+            "--gi-spatial-passes",
+            "2",
+            "--gi-bias-correction",
+            "none",
+        ])
+        .expect("parse");
+        assert_eq!(
+            s,
+            bench::GiBenchSettings {
+                common: bench::EqualTimeSettings {
+                    width: 32,
+                    height: 18,
+                    seconds: 0.5,
+                    reference_spp: 64,
+                    seed: 3,
+                    threads: 1,
+                    repeat: 2,
+                },
+                max_depth: 4,
+                restir: RestirSettings {
+                    di: RestirDiSettings {
+                        temporal: false,
+                        bias_correction: integrators::BiasCorrection::Talbot,
+                        ..RestirDiSettings::default()
+                    },
+                    gi: RestirGiSettings {
+                        temporal: false,
+                        m_cap: 5.0,
+                        spatial_samples: 3,
+                        radius: 10.0,
+                        spatial_passes: 2,
+                        bias_correction: integrators::BiasCorrection::None,
+                        ..RestirGiSettings::default()
+                    },
+                },
+            }
+        );
+        assert_eq!(
+            s.methods(),
+            vec![
+                bench::gi::GiMethod::Path,
+                bench::gi::GiMethod::Restir,
+                bench::gi::GiMethod::RestirDefaults
+            ]
+        );
+    }
+
+    #[test]
+    fn bench_modes_reject_each_others_flags() {
+        for (args, flag) in [
+            (&["--lights", "100"][..], "--lights"),
+            (&["--scene-seed", "2"], "--scene-seed"),
+        ] {
+            let mut line = vec!["restir", "bench", "--gi"];
+            line.extend(args);
+            let e = mode_of(&line).expect_err("accepted");
+            assert!(
+                e.to_string().contains(flag) && e.to_string().contains("--gi"),
+                "{line:?}: expected an error naming {flag} and --gi, got: {e}"
+            );
+            let mut line = vec!["restir", "bench"];
+            line.extend(args);
+            assert!(bench_of(&line).is_ok(), "{line:?} rejected");
+        }
+        for (args, flag) in [
+            (&["--max-depth", "4"][..], "--max-depth"),
+            (&["--gi-radius", "4"], "GI"),
+            (&["--gi-bias-correction", "talbot"], "GI"),
+            (&["--bias-correction", "talbot"], "--bias-correction"),
+        ] {
+            let mut line = vec!["restir", "bench"];
+            line.extend(args);
+            let e = mode_of(&line).expect_err("accepted");
+            assert!(
+                e.to_string().contains(flag) && e.to_string().contains("--gi"),
+                "{line:?}: expected an error naming {flag} and --gi, got: {e}"
+            );
+            let mut line = vec!["restir", "bench", "--gi"];
+            line.extend(args);
+            assert!(gi_of(&line).is_ok(), "{line:?} rejected");
+        }
+        for (args, what) in [
+            (&["--gi-m-cap", "0"][..], "m_cap"),
+            (&["--m-cap", "0"], "m_cap"),
+            (&["--max-depth", "0"], "max depth"),
+            (&["--reference-spp", "3"], "reference spp"),
+            (&["--width", "0"], "--width"),
+        ] {
+            let mut line = vec!["restir", "bench", "--gi"];
+            line.extend(args);
+            let e = mode_of(&line).expect_err("accepted");
+            assert!(e.to_string().contains(what), "{line:?}: got: {e}");
+        }
     }
 
     #[test]
@@ -949,10 +1174,20 @@ mod tests {
                 "render --{id} has no default in its help"
             );
         }
+    }
+
+    #[test]
+    fn bench_help_defaults_are_the_library_defaults() {
+        // Every valued flag of `bench` shows its default in its help, taken from the `Default`
+        // impls, and giving the shown value explicitly changes nothing in each mode the flag
+        // applies to; in the other mode the flag is an error.
+        let cli = with_library_defaults(Cli::command());
         let bench = cli.find_subcommand("bench").expect("bench subcommand");
         let mut table = bench_defaults();
         table.extend(RestirArgs::library_defaults());
-        table.retain(|(id, _)| *id != "bias_correction"); // bench rejects it
+        let lights_only = ["lights", "scene_seed"];
+        let gi_only =
+            |id: &str| id.starts_with("gi_") || ["max_depth", "bias_correction"].contains(&id);
         for (id, value) in &table {
             let arg = bench
                 .get_arguments()
@@ -964,11 +1199,39 @@ mod tests {
                 "bench --{id}: expected [default: {value}] in the help {help:?}"
             );
             let long = format!("--{}", arg.get_long().expect("a long flag"));
-            let given = ["restir", "bench", long.as_str(), value.as_str()];
-            assert_eq!(
-                bench_of(&given).expect("valid"),
-                bench_of(&["restir", "bench"]).expect("valid"),
-                "bench {long} {value} (the default its help shows) differs from leaving it out"
+            for gi in [false, true] {
+                let plain: &[&str] = if gi {
+                    &["restir", "bench", "--gi"]
+                } else {
+                    &["restir", "bench"]
+                };
+                let mut given = plain.to_vec();
+                given.extend([long.as_str(), value.as_str()]);
+                let applies = if gi {
+                    !lights_only.contains(id)
+                } else {
+                    !gi_only(id)
+                };
+                if applies {
+                    assert_eq!(
+                        mode_of(&given).expect("valid"),
+                        mode_of(plain).expect("valid"),
+                        "{given:?}: the default its help shows differs from leaving it out"
+                    );
+                } else {
+                    assert!(mode_of(&given).is_err(), "{given:?} accepted");
+                }
+            }
+        }
+        // No valued flag of `bench` is left without a default in its help (--output states its
+        // own).
+        for arg in bench.get_arguments() {
+            let id = arg.get_id().as_str();
+            let valued = arg.get_action().takes_values() && arg.get_long().is_some();
+            let shown = table.iter().any(|(t, _)| *t == id);
+            assert!(
+                !valued || shown || id == "output",
+                "bench --{id} has no default in its help"
             );
         }
     }

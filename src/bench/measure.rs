@@ -1,14 +1,14 @@
-//! The measurements of the benchmark: per-run results and their medians, the reference's own
+//! The measurements of the benchmarks: per-run results and their medians, the reference's own
 //! relMSE from its two halves, relMSE over the surface pixels, and the seeds of the renders.
 
 use restir::film::{self, FilmError, Image, REL_MSE_EPSILON};
-use restir::integrators::{RestirDiPassSeconds, RestirDiStats};
+use restir::integrators::{RestirDiPassSeconds, RestirDiStats, RestirGiPassSeconds, RestirGiStats};
 use restir::scene;
 use restir::world::World;
 
 use super::Method;
 
-/// The reference of one light count.
+/// The reference of one scene (of one light count in the many-light benchmark).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReferenceInfo {
     /// Samples per pixel of the whole reference.
@@ -34,8 +34,10 @@ pub struct Run {
     pub iterations: u32,
     /// Wall-clock seconds of the render.
     pub seconds: f64,
-    /// ReSTIR DI's ray counters, for the ReSTIR methods.
+    /// ReSTIR DI's ray counters and pass times, for the ReSTIR methods.
     pub restir_di: Option<RestirDiStats>,
+    /// ReSTIR GI's ray counters and pass times, for `restir` (DI and GI).
+    pub restir_gi: Option<RestirGiStats>,
 }
 
 impl Run {
@@ -45,8 +47,11 @@ impl Run {
     }
 }
 
-/// Reads one pass's accumulated seconds.
+/// Reads one ReSTIR DI pass's accumulated seconds.
 pub type PassSecondsOf = fn(&RestirDiPassSeconds) -> f64;
+
+/// Reads one ReSTIR GI pass's accumulated seconds.
+pub type GiPassSecondsOf = fn(&RestirGiPassSeconds) -> f64;
 
 /// The ReSTIR DI passes of the per-pass timing table, in frame order: the column name and the
 /// pass's accumulated seconds.
@@ -59,6 +64,28 @@ pub const PASSES: [(&str, PassSecondsOf); 6] = [
     ("shading", |p| p.shading),
 ];
 
+/// The ReSTIR GI passes of `restir`'s per-pass timing table, in frame order (after the
+/// [`PASSES`] of ReSTIR DI, whose G-buffer both share): the column name and the pass's
+/// accumulated seconds.
+pub const GI_PASSES: [(&str, GiPassSecondsOf); 4] = [
+    ("GI initial", |p| p.initial_sample),
+    ("GI temporal", |p| p.temporal),
+    ("GI spatial", |p| p.spatial),
+    ("GI shading", |p| p.shading),
+];
+
+/// Seconds per iteration of each ReSTIR DI and ReSTIR GI pass of `restir`, medians over the
+/// repeats.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RestirPassTimes {
+    /// One entry per [`PASSES`] entry, in that order.
+    pub di: [f64; PASSES.len()],
+    /// One entry per [`GI_PASSES`] entry, in that order.
+    pub gi: [f64; GI_PASSES.len()],
+    /// The median over the repeats of the sum over every pass, DI's and GI's.
+    pub total: f64,
+}
+
 /// Seconds per iteration of each ReSTIR DI pass, medians over the repeats.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PassTimes {
@@ -69,16 +96,17 @@ pub struct PassTimes {
     pub total: f64,
 }
 
-/// The measurements of one method at one light count.
+/// The measurements of one method (a [`Method`] of the many-light benchmark, or a
+/// [`GiMethod`](super::GiMethod)) on one scene.
 #[derive(Clone, Debug, PartialEq)]
-pub struct MethodResult {
+pub struct MethodResult<M = Method> {
     /// The method.
-    pub method: Method,
+    pub method: M,
     /// One entry per repeat, in repeat order.
     pub runs: Vec<Run>,
 }
 
-impl MethodResult {
+impl<M> MethodResult<M> {
     /// Median of `f` over the repeats (NaN without runs or with a NaN value).
     fn median_over_runs(&self, f: impl Fn(&Run) -> f64) -> f64 {
         median(&self.runs.iter().map(f).collect::<Vec<_>>()).unwrap_or(f64::NAN)
@@ -137,6 +165,52 @@ impl MethodResult {
         let d = (iterations * pixels).max(1) as f64;
         Some(total.map(|t| t as f64 / d))
     }
+
+    /// Seconds per iteration of each ReSTIR DI and ReSTIR GI pass, medians over the repeats;
+    /// `None` unless every run has both (the `restir` integrator).
+    pub fn restir_pass_seconds_per_iteration(&self) -> Option<RestirPassTimes> {
+        let per_run: Vec<(RestirDiPassSeconds, RestirGiPassSeconds, f64)> = self
+            .runs
+            .iter()
+            .map(|r| {
+                Some((
+                    r.restir_di?.pass_seconds,
+                    r.restir_gi?.pass_seconds,
+                    f64::from(r.iterations.max(1)),
+                ))
+            })
+            .collect::<Option<_>>()?;
+        let med = |f: &dyn Fn(&RestirDiPassSeconds, &RestirGiPassSeconds) -> f64| {
+            median(
+                &per_run
+                    .iter()
+                    .map(|(di, gi, n)| f(di, gi) / n)
+                    .collect::<Vec<_>>(),
+            )
+            .unwrap_or(f64::NAN)
+        };
+        Some(RestirPassTimes {
+            di: PASSES.map(|(_, pass)| med(&|di, _| pass(di))),
+            gi: GI_PASSES.map(|(_, pass)| med(&|_, gi| pass(gi))),
+            total: med(&|di, gi| di.total() + gi.total()),
+        })
+    }
+
+    /// Rays per pixel per iteration by ReSTIR GI stage (initial samples, MIS shadow rays,
+    /// shading), summed over the repeats; `None` without ReSTIR GI.
+    pub fn restir_gi_rays_per_pixel(&self, pixels: u64) -> Option<[f64; 3]> {
+        let mut total = [0u64; 3];
+        let mut iterations = 0u64;
+        for r in &self.runs {
+            let s = r.restir_gi?;
+            total[0] += s.sample_rays;
+            total[1] += s.mis_shadow_rays;
+            total[2] += s.shading_rays;
+            iterations += u64::from(r.iterations);
+        }
+        let d = (iterations * pixels).max(1) as f64;
+        Some(total.map(|t| t as f64 / d))
+    }
 }
 
 /// Every measurement at one light count.
@@ -148,12 +222,12 @@ pub struct LightCountResult {
     pub reference: ReferenceInfo,
     /// One entry per measured method, in
     /// [`BenchSettings::methods`](super::BenchSettings::methods) order.
-    pub methods: Vec<MethodResult>,
+    pub methods: Vec<MethodResult<Method>>,
 }
 
 impl LightCountResult {
     /// The measurements of `method`.
-    pub fn method(&self, method: Method) -> Option<&MethodResult> {
+    pub fn method(&self, method: Method) -> Option<&MethodResult<Method>> {
         self.methods.iter().find(|m| m.method == method)
     }
 

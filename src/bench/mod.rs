@@ -1,5 +1,7 @@
-//! The many-light benchmark behind `restir bench`: equal-time error of ReSTIR DI against the
-//! path tracer on [`many_lights`](restir::scene::generate::many_lights) scenes.
+//! The benchmarks behind `restir bench`: equal-time error of ReSTIR DI against the path tracer
+//! on [`many_lights`](restir::scene::generate::many_lights) scenes (this file), and with `--gi`
+//! of `restir` (ReSTIR DI and GI) against the path tracer on scenes with strong indirect light
+//! ([`gi`]).
 //!
 //! For every light count the benchmark
 //! 1. renders a converged reference with the path tracer at `max_depth = 1` (direct lighting,
@@ -24,31 +26,33 @@
 //! iterations an equal-time run completes depends on the machine.
 //!
 //! # Files
-//! The benchmark is part of the `restir` binary only (the library and its C ABI do not ship
-//! it): this file holds the settings, the methods and the run; `measure` the results of the
-//! renders and the error estimates; `report` the machine description and the Markdown results
-//! file.
+//! The benchmarks are part of the `restir` binary only (the library and its C ABI do not ship
+//! them): this file holds the many-light benchmark's settings, methods and run; `equal_time`
+//! what both benchmarks share (common settings, the reference, one equal-time measurement);
+//! `measure` the results of the renders and the error estimates; `report` the machine
+//! description and the many-light results file; [`gi`] the GI benchmark and its results file.
 
+mod equal_time;
+pub mod gi;
 mod measure;
 mod report;
 
-pub use measure::{
-    derive_seed, half_reference_rel_mse, rel_mse_masked, surface_mask, LightCountResult,
-    MethodResult, ReferenceInfo, Run, PASSES, SURFACE_MASK_RAYS_PER_SIDE,
-};
+pub use equal_time::{EqualTimeSettings, PreparedScene};
+pub use gi::GiBenchSettings;
+pub use measure::{LightCountResult, MethodResult};
 pub use report::{BenchReport, MachineInfo};
 
 use std::fmt;
 use std::time::Instant;
 
-use restir::film::{self, FilmError};
+use restir::film::FilmError;
 use restir::integrators::{
-    self, BiasCorrection, Budget, IntegratorSettings, PathSettings, RenderError, RenderOutput,
-    RenderSettings, RestirDiError, RestirDiPassSeconds, RestirDiSettings,
+    BiasCorrection, IntegratorSettings, PathSettings, RenderError, RestirDiError, RestirDiSettings,
+    RestirGiError,
 };
 use restir::lights::LightSamplerKind;
-use restir::scene::{self, generate};
-use restir::world::{World, WorldError};
+use restir::scene::generate;
+use restir::world::WorldError;
 
 /// Errors of the benchmark.
 #[derive(Debug, thiserror::Error)]
@@ -59,29 +63,32 @@ pub enum BenchError {
     /// The base ReSTIR DI settings of the ReSTIR rows are out of range.
     #[error("invalid ReSTIR DI settings of the benchmark: {0}")]
     Restir(#[from] RestirDiError),
+    /// The ReSTIR GI settings of the `restir` rows are out of range.
+    #[error("invalid ReSTIR GI settings of the benchmark: {0}")]
+    RestirGi(#[from] RestirGiError),
     /// Building a scene's ray-tracing structure failed.
-    #[error("{lights} lights: {source}")]
+    #[error("{scene}: {source}")]
     World {
-        /// The light count of the scene.
-        lights: usize,
+        /// The scene (`1000 lights`, `window room`).
+        scene: String,
         /// The cause.
         source: WorldError,
     },
     /// A render failed.
-    #[error("{lights} lights, {what}: {source}")]
+    #[error("{scene}, {what}: {source}")]
     Render {
-        /// The light count of the scene.
-        lights: usize,
+        /// The scene.
+        scene: String,
         /// Which render.
         what: String,
         /// The cause.
         source: RenderError,
     },
     /// Comparing images failed (a NaN or infinite pixel).
-    #[error("{lights} lights, {what}: {source}")]
+    #[error("{scene}, {what}: {source}")]
     Compare {
-        /// The light count of the scene.
-        lights: usize,
+        /// The scene.
+        scene: String,
         /// Which comparison.
         what: String,
         /// The cause.
@@ -94,22 +101,10 @@ pub enum BenchError {
 pub struct BenchSettings {
     /// Emissive triangle counts of the scenes.
     pub lights: Vec<usize>,
-    /// Image width in pixels.
-    pub width: u32,
-    /// Image height in pixels.
-    pub height: u32,
-    /// Seconds each method renders per repeat.
-    pub seconds: f64,
-    /// Samples per pixel of the reference (split in two halves; must be even).
-    pub reference_spp: u32,
-    /// Seed of the renders.
-    pub seed: u64,
     /// Seed of the scene generator.
     pub scene_seed: u64,
-    /// Worker threads; 0 uses every core.
-    pub threads: usize,
-    /// Equal-time measurements per method and light count (median reported).
-    pub repeat: u32,
+    /// Image, time budget, reference, seeds, threads and repeats.
+    pub common: EqualTimeSettings,
     /// The ReSTIR DI settings of the RIS and ReSTIR rows (see [`Method::integrator`]); each
     /// ReSTIR row overrides `bias_correction`.
     pub restir: RestirDiSettings,
@@ -119,14 +114,8 @@ impl Default for BenchSettings {
     fn default() -> Self {
         BenchSettings {
             lights: vec![1_000, 32_000, 1_000_000],
-            width: 160,
-            height: 90,
-            seconds: 3.0,
-            reference_spp: 2048,
-            seed: 0,
             scene_seed: 1,
-            threads: 0,
-            repeat: 1,
+            common: EqualTimeSettings::default(),
             restir: RestirDiSettings::default(),
         }
     }
@@ -145,21 +134,7 @@ impl BenchSettings {
         if let Some(n) = self.lights.iter().find(|&&n| n == 0 || n > MAX_LIGHTS) {
             return bad(format!("light count {n} outside 1 to {MAX_LIGHTS}"));
         }
-        if self.width == 0 || self.height == 0 {
-            return bad(format!("image size {}x{}", self.width, self.height));
-        }
-        if !(self.seconds > 0.0 && self.seconds.is_finite()) {
-            return bad(format!("{} seconds per method", self.seconds));
-        }
-        if self.reference_spp < 2 || self.reference_spp % 2 != 0 {
-            return bad(format!(
-                "reference spp {} must be even and at least 2 (two halves)",
-                self.reference_spp
-            ));
-        }
-        if self.repeat == 0 {
-            return bad("repeat must be at least 1".into());
-        }
+        self.common.validate()?;
         for method in self.methods() {
             if let IntegratorSettings::RestirDi(r) = method.integrator(&self.restir) {
                 r.validate()?;
@@ -299,124 +274,35 @@ pub fn run(
 ) -> Result<BenchReport, BenchError> {
     settings.validate()?;
     let start = Instant::now();
+    let common = &settings.common;
     let mut machine = MachineInfo::detect();
     let mut results = Vec::with_capacity(settings.lights.len());
     for &lights in &settings.lights {
-        let scene = generate::many_lights(lights, settings.scene_seed);
-        let camera = scene::select_camera(&scene.cameras, None, &scene.bounds())
-            .unwrap_or_else(|_| scene::Camera::framing(&scene.bounds()));
-        let world = World::new(scene).map_err(|source| BenchError::World { lights, source })?;
-        machine.embree_version = world.embree_version().to_string();
-        let render = |integrator: IntegratorSettings,
-                      budget: Budget,
-                      seed: u64,
-                      what: &str|
-         -> Result<RenderOutput, BenchError> {
-            let s = RenderSettings {
-                width: settings.width,
-                height: settings.height,
-                budget,
-                seed,
-                threads: settings.threads,
-                camera: camera.clone(),
-                aovs: Default::default(),
-                integrator,
-            };
-            integrators::render(&world, &s, &mut |_| true).map_err(|source| BenchError::Render {
-                lights,
-                what: what.to_string(),
-                source,
-            })
-        };
         // 1. The reference, as two independent halves.
-        let half = Budget::Samples(settings.reference_spp / 2);
-        let reference_method = Method::PathPower.integrator(&settings.restir);
-        let a = render(
-            reference_method.clone(),
-            half,
-            derive_seed(settings.seed, 1, 0),
-            "reference",
+        let scene = PreparedScene::new(
+            format!("{lights} lights"),
+            generate::many_lights(lights, settings.scene_seed),
+            &Method::PathPower.integrator(&settings.restir),
+            common,
         )?;
-        let b = render(
-            reference_method,
-            half,
-            derive_seed(settings.seed, 2, 0),
-            "reference",
-        )?;
-        let compare_error = |what: &str| {
-            let what = what.to_string();
-            move |source| BenchError::Compare {
-                lights,
-                what,
-                source,
-            }
-        };
-        let mask = surface_mask(
-            &world,
-            &camera,
-            settings.width,
-            settings.height,
-            SURFACE_MASK_RAYS_PER_SIDE,
-        );
-        let (ref_rel_mse, reference) = half_reference_rel_mse(&a.image, &b.image, None)
-            .map_err(compare_error("reference halves"))?;
-        let (ref_rel_mse_surfaces, _) = half_reference_rel_mse(&a.image, &b.image, Some(&mask))
-            .map_err(compare_error("reference halves"))?;
-        let reference_info = ReferenceInfo {
-            spp: settings.reference_spp,
-            seconds: a.stats.seconds + b.stats.seconds,
-            rel_mse: ref_rel_mse,
-            rel_mse_surfaces: ref_rel_mse_surfaces,
-            surface_fraction: mask.iter().filter(|&&m| m).count() as f64 / mask.len().max(1) as f64,
-        };
-        log(&format!(
-            "{lights} lights: reference {} spp in {:.1} s, own relMSE {:.3e} (surfaces {:.3e}, {:.0}% of the pixels)",
-            reference_info.spp,
-            reference_info.seconds,
-            reference_info.rel_mse,
-            reference_info.rel_mse_surfaces,
-            100.0 * reference_info.surface_fraction
-        ));
+        machine.embree_version = scene.world.embree_version().to_string();
+        log(&scene.reference_line());
         // 2. Equal-time renders.
         let measured = settings.methods();
         let mut methods = Vec::with_capacity(measured.len());
         for method in measured {
-            let mut runs = Vec::with_capacity(settings.repeat as usize);
-            for repeat in 0..settings.repeat {
-                let out = render(
-                    method.integrator(&settings.restir),
-                    Budget::Seconds(settings.seconds),
-                    derive_seed(settings.seed, 0, u64::from(repeat)),
-                    method.name(),
-                )?;
-                let rel_mse =
-                    film::rel_mse(&out.image, &reference).map_err(compare_error(method.name()))?;
-                let rel_mse_surfaces = rel_mse_masked(&out.image, &reference, &mask)
-                    .map_err(compare_error(method.name()))?;
-                let run = Run {
-                    rel_mse,
-                    rel_mse_surfaces,
-                    iterations: out.stats.iterations,
-                    seconds: out.stats.seconds,
-                    restir_di: out.restir_di,
-                };
-                let passes = run
-                    .restir_di
-                    .map(|r| format_passes(&r.pass_seconds, run.iterations))
-                    .unwrap_or_default();
-                log(&format!(
-                    "{lights} lights: {method} (repeat {}): relMSE {rel_mse:.3e} (surfaces {rel_mse_surfaces:.3e}), {} iterations, {:.1} ms/iteration{passes}",
-                    repeat + 1,
-                    run.iterations,
-                    1e3 * run.seconds_per_iteration()
-                ));
+            let integrator = method.integrator(&settings.restir);
+            let mut runs = Vec::with_capacity(common.repeat as usize);
+            for repeat in 0..common.repeat {
+                let run = scene.measure(&integrator, repeat, method.name(), common)?;
+                log(&scene.run_line(method.name(), repeat, &run));
                 runs.push(run);
             }
             methods.push(MethodResult { method, runs });
         }
         results.push(LightCountResult {
             lights,
-            reference: reference_info,
+            reference: scene.info,
             methods,
         });
     }
@@ -427,17 +313,6 @@ pub fn run(
         seconds: start.elapsed().as_secs_f64(),
         results,
     })
-}
-
-/// ` (G-buffer 1.20, candidates 3.40, ... ms)`: the passes' milliseconds per iteration of one
-/// run, for the log.
-fn format_passes(p: &RestirDiPassSeconds, iterations: u32) -> String {
-    let n = f64::from(iterations.max(1));
-    let parts: Vec<String> = PASSES
-        .iter()
-        .map(|(name, pass)| format!("{name} {:.2}", 1e3 * pass(p) / n))
-        .collect();
-    format!(" ({} ms)", parts.join(", "))
 }
 
 #[cfg(test)]
@@ -507,6 +382,32 @@ mod tests {
         }
     }
 
+    /// Common settings each out of range in one way.
+    pub(super) fn bad_common() -> Vec<EqualTimeSettings> {
+        let d = EqualTimeSettings::default;
+        vec![
+            EqualTimeSettings {
+                reference_spp: 3,
+                ..d()
+            },
+            EqualTimeSettings {
+                reference_spp: 0,
+                ..d()
+            },
+            EqualTimeSettings {
+                seconds: 0.0,
+                ..d()
+            },
+            EqualTimeSettings {
+                seconds: f64::INFINITY,
+                ..d()
+            },
+            EqualTimeSettings { repeat: 0, ..d() },
+            EqualTimeSettings { width: 0, ..d() },
+            EqualTimeSettings { height: 0, ..d() },
+        ]
+    }
+
     #[test]
     fn settings_are_validated() {
         assert!(BenchSettings::default().validate().is_ok());
@@ -519,23 +420,12 @@ mod tests {
                 lights: vec![0],
                 ..Default::default()
             },
-            BenchSettings {
-                reference_spp: 3,
-                ..Default::default()
-            },
-            BenchSettings {
-                seconds: 0.0,
-                ..Default::default()
-            },
-            BenchSettings {
-                repeat: 0,
-                ..Default::default()
-            },
-            BenchSettings {
-                width: 0,
-                ..Default::default()
-            },
-        ] {
+        ]
+        .into_iter()
+        .chain(bad_common().into_iter().map(|common| BenchSettings {
+            common,
+            ..Default::default()
+        })) {
             assert!(
                 matches!(bad.validate(), Err(BenchError::InvalidSetting(_))),
                 "{bad:?} passed validation"
@@ -558,11 +448,14 @@ mod tests {
     fn smoke_end_to_end() {
         let settings = BenchSettings {
             lights: vec![100],
-            width: 16,
-            height: 16,
-            seconds: 0.2,
-            reference_spp: 32,
-            threads: 2,
+            common: EqualTimeSettings {
+                width: 16,
+                height: 16,
+                seconds: 0.2,
+                reference_spp: 32,
+                threads: 2,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let mut lines = 0;

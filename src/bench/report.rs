@@ -106,7 +106,7 @@ pub struct BenchReport {
 }
 
 /// `n` with thousands grouped by a thin space-free comma (`1,000,000`).
-fn group_thousands(n: usize) -> String {
+pub(super) fn group_thousands(n: usize) -> String {
     let digits = n.to_string();
     let mut out = String::new();
     for (i, c) in digits.chars().enumerate() {
@@ -119,7 +119,7 @@ fn group_thousands(n: usize) -> String {
 }
 
 /// A ratio as `0.123x`, or `n/a`.
-fn format_ratio(r: Option<f64>) -> String {
+pub(super) fn format_ratio(r: Option<f64>) -> String {
     match r {
         Some(r) if r.is_finite() => format!("{r:.3}x"),
         _ => "n/a".to_string(),
@@ -328,7 +328,8 @@ impl BenchReport {
 
     /// ReSTIR DI rays per pixel per iteration, by stage.
     pub fn rays_table(&self) -> String {
-        let pixels = u64::from(self.settings.width) * u64::from(self.settings.height);
+        let c = &self.settings.common;
+        let pixels = u64::from(c.width) * u64::from(c.height);
         let mut t = String::new();
         t.push_str("| lights | method | primary | visibility reuse | MIS shadow | shading |\n");
         t.push_str("|---:|:---|---:|---:|---:|---:|\n");
@@ -369,12 +370,12 @@ impl BenchReport {
             out,
             "- Scenes: `many_lights(n, {})` at {}x{}, camera \"overview\"; {} s per method, {} repeat(s) (median), seed {}, threads {}",
             s.scene_seed,
-            s.width,
-            s.height,
-            s.seconds,
-            s.repeat,
-            s.seed,
-            if s.threads == 0 { "all".to_string() } else { s.threads.to_string() }
+            s.common.width,
+            s.common.height,
+            s.common.seconds,
+            s.common.repeat,
+            s.common.seed,
+            threads_in_words(s.common.threads)
         );
         let _ = writeln!(out, "- Total time: {:.0} s\n", self.seconds);
         out.push_str("## Equal-time error\n\n");
@@ -490,8 +491,17 @@ pub fn describe_restir(r: &RestirDiSettings) -> String {
     parts.join(", ")
 }
 
+/// `all` for 0 threads (every core), else the count.
+pub(super) fn threads_in_words(threads: usize) -> String {
+    if threads == 0 {
+        "all".to_string()
+    } else {
+        threads.to_string()
+    }
+}
+
 /// An iteration count: integral when it is one, else with one decimal (medians of two).
-fn format_number(x: f64) -> String {
+pub(super) fn format_number(x: f64) -> String {
     if x.fract() == 0.0 {
         format!("{x:.0}")
     } else {
@@ -570,6 +580,7 @@ mod tests {
                 pass_seconds,
                 ..RestirDiStats::default()
             }),
+            restir_gi: None,
         };
         let results = [1000usize, 1_000_000]
             .into_iter()
