@@ -114,7 +114,10 @@ fn restir_flags_without_restir_di_are_one_error_line() {
     let out_str = out.display().to_string();
     let _ = std::fs::remove_file(&out);
     let r = restir(&["render", "-o", &out_str, "--no-temporal"]);
-    assert_one_line_error(&r, &["ReSTIR options need --integrator restir-di"]);
+    assert_one_line_error(
+        &r,
+        &["ReSTIR options need --integrator restir or restir-di"],
+    );
     assert!(!out.exists(), "{} written despite the error", out.display());
     let r = restir(&["bench", "--bias-correction", "talbot", "-o", &out_str]);
     assert_one_line_error(&r, &["--bias-correction"]);

@@ -843,7 +843,7 @@ fn default_settings_are_the_library_defaults() {
         format!("Image width in pixels, 1 to 16384. Default {DEFAULT_WIDTH}."),
         format!("Image height in pixels, 1 to 16384. Default {DEFAULT_HEIGHT}."),
         format!("Samples (iterations) per pixel. Default {DEFAULT_SPP}."),
-        format!("path tracer only. Default {}.", d.max_depth),
+        format!("RESTIR_INTEGRATOR_RESTIR. Default {}.", d.max_depth),
     ] {
         assert!(
             header.contains(&expected),

@@ -42,6 +42,12 @@ pub(crate) fn solid_angle_factor(y: &GiSample, q: Vec3) -> f32 {
     }
 }
 
+/// Whether two domains are the same shading point seen the same way (the only shift a glossy
+/// sample point allows).
+pub(crate) fn same_domain(a: &Domain, b: &Domain) -> bool {
+    a.p == b.p && a.wo == b.wo
+}
+
 /// The reconnection shift with ReSTIR GI's target.
 pub(crate) struct GiShift<'w> {
     /// The world the reconnection rays are traced in.
@@ -101,8 +107,7 @@ impl Resampling for GiShift<'_> {
         to: &Domain,
     ) -> Option<Shifted<GiSample, GiContribution>> {
         // A glossy sample point stays where it was drawn (docs/restir.md §11).
-        let same_domain = from.p == to.p && from.wo == to.wo;
-        if !same_domain && !y.is_reconnectable() {
+        if !y.is_reconnectable() && !same_domain(from, to) {
             return None;
         }
         let c = y.contribution_at(to)?;

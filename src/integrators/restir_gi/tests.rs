@@ -6,7 +6,7 @@
 use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
 
-use super::shift::{GiShift, JacobianFault};
+use super::shift::{same_domain, GiShift, JacobianFault};
 use super::*;
 use crate::film::{AovSet, Film};
 use crate::integrators::convergence::{
@@ -155,13 +155,14 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
         let Some(sample) = r0.sample().filter(|_| r0.is_usable()) else {
             continue;
         };
-        // A glossy sample point is only ever its own domain's: the other inputs hold nothing.
+        // A glossy sample point is only ever its own domain's: the inputs of other domains hold
+        // nothing.
         let reservoirs: Vec<GiReservoir> = picked
             .iter()
             .enumerate()
             .map(|(i, d)| {
                 let mut r = GiReservoir::default();
-                if i > 0 && !sample.is_reconnectable() {
+                if i > 0 && !sample.is_reconnectable() && !same_domain(picked[0], d) {
                     r.reservoir.m = 1.0;
                     return r;
                 }
