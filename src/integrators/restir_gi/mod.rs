@@ -6,7 +6,8 @@
 //! [`RestirGi::resample`]:
 //! 2. `initial`: one BSDF-sampled direction per pixel traced to its sample point x_s, the light
 //!    leaving x_s estimated by next-event estimation there and a cosine-sampled path continued
-//!    to the maximum depth ([`GiSample`]);
+//!    to the maximum depth ([`GiSample`]); a glossy x_s is path-traced with BSDF sampling
+//!    instead and never shifted ([`Outgoing::Fixed`]);
 //! 3. [`temporal`](crate::integrators::reuse::temporal) and
 //! 4. [`spatial`](crate::integrators::reuse::spatial) reuse: the generic passes with the
 //!    reconnection shift of `shift` (its Jacobian, its reconnection shadow rays);
@@ -14,6 +15,14 @@
 //! and [`RestirGi::shade`]: `f_q(y) · W`, the pixel's indirect light. The film adds it to the
 //! direct light; in the unbiased modes the mean converges to the path tracer's image at the same
 //! maximum depth.
+//!
+//! # Measured
+//! - The unbiased modes match the path tracer's indirect light (`tests.rs`, z-tests at a 0.22%
+//!   relative standard error) on the Cornell box with temporal and spatial reuse, either alone,
+//!   Talbot and pairwise; on the glossy and punctual-light scenes; and the whole image of the
+//!   textured emitter. Swapping the squared distances in the Jacobian moves the Cornell box's
+//!   indirect light by −3.6% and +5.1% (Talbot, pairwise): caught.
+//! - `none` (1/M) was biased low by 4.9% on the Cornell box's indirect light.
 //!
 //! # Bias correction and visibility
 //! A sample point is the first hit of its pixel's ray, so GI's domains are visibility-filtered

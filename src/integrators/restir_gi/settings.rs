@@ -52,10 +52,15 @@ impl Default for RestirGiSettings {
             max_depth: path.max_depth,
             rr_start: path.rr_start,
             light_sampler: path.light_sampler,
+            // Measured for stills (320x180, 8 s, 2 seeds, relMSE against 4096-spp path-traced
+            // references, on the default scene and the window room; README, "ReSTIR GI options"):
+            // a 10-pixel disk with an M cap of 5 beat the paper's 30 px and cap 20 by 1.5x and
+            // 1.7x; at 10 px, the cap of 5 beat no temporal reuse by 1.2x and 2.1x, 5 neighbours
+            // beat 3 by 1.2x and 1.6x, and 20 px was 1.1x worse on the default scene.
             temporal: true,
-            m_cap: 20.0,
+            m_cap: 5.0,
             spatial_samples: 5,
-            radius: 30.0,
+            radius: 10.0,
             spatial_passes: 1,
             // The DI similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
