@@ -9,7 +9,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use super::iteration::{Iterate, View};
-use crate::embree::Ray;
+use crate::embree::{Hit, Ray};
 use crate::film::{Film, FilmSample};
 use crate::lights::{LightSampler, LightSamplerKind, SelectionU};
 use crate::materials::Bsdf;
@@ -81,17 +81,17 @@ impl<'w> PathTracer<'w> {
         let traced = self.trace(PathState::camera(camera_ray), rng, Some(&mut sample));
         sample.radiance = traced.radiance;
         sample.direct = traced.direct;
-        sample.indirect = traced.indirect();
+        sample.indirect = traced.indirect;
         PathResult {
             sample,
             rays: traced.rays,
         }
     }
 
-    /// Continues a path from `state` to the maximum depth. Light reaching the first vertex
-    /// directly (emission seen at depth 0 or 1, next-event estimation at the first vertex) is
-    /// `direct`, the rest `indirect`. `first_hit` receives the first-hit AOVs when the state is
-    /// a camera ray's.
+    /// Continues a path from `state` to the maximum depth. Depths count from the camera: light
+    /// reaching the camera path's first vertex directly (emission found at depth 0 or 1,
+    /// next-event estimation at depth 1) is `direct`, the rest `indirect`. `first_hit` receives
+    /// the first-hit AOVs when the state is a camera ray's.
     pub(crate) fn trace(
         &self,
         state: PathState,
@@ -107,11 +107,21 @@ impl<'w> PathTracer<'w> {
             mut beta,
             mut prev_pdf_bsdf,
             mut prev_p,
+            hit: mut known_hit,
         } = state;
+        if depth > self.settings.max_depth {
+            return out;
+        }
         loop {
-            out.rays += 1;
-            let Some(hit) = world.intersect(&ray) else {
-                break;
+            let hit = match known_hit.take() {
+                Some(hit) => hit,
+                None => {
+                    out.rays += 1;
+                    let Some(hit) = world.intersect(&ray) else {
+                        break;
+                    };
+                    hit
+                }
             };
             let si = world.surface(&ray, &hit);
             let wo = -ray.dir.normalize();
@@ -218,6 +228,8 @@ pub(crate) struct PathState {
     pub prev_pdf_bsdf: f32,
     /// Where `ray` left from.
     pub prev_p: Vec3,
+    /// The hit of `ray` when it has been traced already.
+    pub hit: Option<Hit>,
 }
 
 impl PathState {
@@ -229,6 +241,7 @@ impl PathState {
             beta: Vec3::ONE,
             prev_pdf_bsdf: 0.0,
             prev_p: ray.origin,
+            hit: None,
         }
     }
 }
@@ -236,10 +249,12 @@ impl PathState {
 /// What [`PathTracer::trace`] returns.
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Traced {
-    /// All the light the path carries.
+    /// All the light the path carries (summed in path order).
     pub radiance: Vec3,
-    /// The part of it that reached the path's first vertex directly.
+    /// The part of it that reached the camera path's first vertex directly.
     pub direct: Vec3,
+    /// The rest: light that bounced at least once more.
+    pub indirect: Vec3,
     /// Rays traced (closest-hit and shadow).
     pub rays: u64,
 }
@@ -249,12 +264,9 @@ impl Traced {
         self.radiance += l;
         if direct {
             self.direct += l;
+        } else {
+            self.indirect += l;
         }
-    }
-
-    /// The light that bounced at least once more than the direct light.
-    pub fn indirect(&self) -> Vec3 {
-        self.radiance - self.direct
     }
 }
 

@@ -1,7 +1,7 @@
 //! GI stage 2, the initial sample (Ouyang et al. 2021 §4.1; docs/restir.md §11): one direction
 //! ω per pixel sampled from the BSDF at the primary hit (density p(ω) in solid angle), traced
 //! to its sample point x_s; there, one next-event estimate and one cosine-sampled path
-//! continued to the maximum depth (Russian roulette as the path tracer's) give the light
+//! continued to the maximum depth give the light
 //! leaving x_s ([`GiSample`]). The reservoir holds it with `W = 1 / p(ω)` (RIS of one
 //! candidate), confidence 1, and is known to be visible. A ray that escapes, a direction the
 //! BSDF cannot reflect into or a sample point that leaves no light gives an empty reservoir of
@@ -73,10 +73,10 @@ pub(crate) fn initial_reservoir(
     let Some((y, pdf)) = sample else {
         return (r, rays);
     };
-    let Some(c) = y.contribution_at(domain) else {
+    let Some(f) = y.contribution_at(domain) else {
         return (r, rays);
     };
-    let p_hat = target_of(c.f);
+    let p_hat = target_of(f);
     r.reservoir.y = Some(y);
     r.reservoir.w_sum = p_hat / pdf;
     r.reservoir.finalize(p_hat);
@@ -126,10 +126,11 @@ fn sample_point(
             beta: Vec3::ONE,
             prev_pdf_bsdf: bs.pdf_solid_angle,
             prev_p: domain.p,
+            hit: Some(hit),
         };
         let traced = tracer.trace(state, rng, None);
         rays += traced.rays;
-        let l = traced.indirect();
+        let l = traced.indirect;
         let y = GiSample {
             p: si.p,
             ng,
@@ -161,16 +162,18 @@ fn sample_point(
                     } else {
                         power_heuristic(1, pdf_light, 1, pdf_cosine_hemisphere(cos))
                     };
-                    paths[0] = Continuation {
-                        wi: ls.wi,
-                        r: ls.li * (cos * weight / pdf_light),
-                    };
+                    let r = ls.li * (cos * weight / pdf_light);
+                    if r.is_finite() {
+                        paths[0] = Continuation { wi: ls.wi, r };
+                    }
                 }
             }
         }
     }
 
-    // The path continued in a cosine-sampled direction.
+    // The path continued in a cosine-sampled direction. Its throughput starts at 1 at x_s (and
+    // Russian roulette with it): one that held the BSDF at x_s would depend on the direction
+    // toward the primary hit and break the exactness of the shift.
     let local = sample_cosine_hemisphere(rng.next_vec2());
     let wi = Frame::from_normal(ns).to_world(local).normalize();
     let q = pdf_cosine_hemisphere(local.z);
@@ -181,6 +184,7 @@ fn sample_point(
             beta: Vec3::ONE,
             prev_pdf_bsdf: q,
             prev_p: si.p,
+            hit: None,
         };
         let traced = tracer.trace(state, rng, None);
         rays += traced.rays;

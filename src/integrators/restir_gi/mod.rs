@@ -136,6 +136,10 @@ impl<'w> RestirGi<'w> {
         if self.reservoirs.current.len() != pixels || !surfaces.has_history() {
             self.reservoirs.resize(pixels);
         }
+        if self.settings.max_depth < 2 {
+            // No indirect light: the reservoirs stay empty.
+            return 0;
+        }
         let rays_before = self.stats.rays();
         let (settings, reuse, technique) = (&self.settings, &self.reuse, &self.shift);
         let (stats, reservoirs) = (&mut self.stats, &mut self.reservoirs);

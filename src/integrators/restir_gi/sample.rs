@@ -83,19 +83,6 @@ pub struct GiSample {
     pub outgoing: Outgoing,
 }
 
-/// A GI sample's integrand at a domain.
-#[derive(Clone, Copy, Debug)]
-pub struct GiContribution {
-    /// `f_q(ω) |cos θ_q| L̂(x_s → q)` (RGB, per unit solid angle at q).
-    pub f: Vec3,
-    /// Unit direction from q to x_s.
-    pub wi: Vec3,
-    /// Distance from q to x_s.
-    pub dist: f32,
-    /// `|cos φ|`: the cosine at x_s between its geometric normal and the direction to q.
-    pub cos_s: f32,
-}
-
 impl GiSample {
     /// Whether the reconnection shift may move this sample to another domain.
     pub fn is_reconnectable(&self) -> bool {
@@ -123,9 +110,10 @@ impl GiSample {
         }
     }
 
-    /// The unshadowed integrand of this sample at `domain`, `None` where it is zero (x_s below
-    /// the domain's geometric horizon, or the domain behind x_s's sampled side).
-    pub fn contribution_at(&self, domain: &Domain) -> Option<GiContribution> {
+    /// The unshadowed integrand `f_q(ω) |cos θ_q| L̂(x_s → q)` of this sample at `domain` (RGB,
+    /// per unit solid angle at q), `None` where it is zero (x_s below the domain's geometric
+    /// horizon, or the domain behind x_s's sampled side).
+    pub fn contribution_at(&self, domain: &Domain) -> Option<Vec3> {
         let d = self.p - domain.p;
         let dist2 = d.length_squared();
         if !(dist2 > 0.0 && dist2.is_finite()) {
@@ -143,11 +131,6 @@ impl GiSample {
         }
         let cos_q = wi.dot(domain.ns).abs();
         let f = domain.bsdf.eval_with_local_wo(domain.wo_local, wi) * cos_q * lo;
-        (f.max_element() > 0.0 && f.is_finite() && cos_s > 0.0).then_some(GiContribution {
-            f,
-            wi,
-            dist,
-            cos_s,
-        })
+        (f.max_element() > 0.0 && f.is_finite() && cos_s > 0.0).then_some(f)
     }
 }

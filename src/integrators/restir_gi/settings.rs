@@ -74,6 +74,13 @@ impl Default for RestirGiSettings {
 impl RestirGiSettings {
     /// Checks every setting's range.
     pub fn validate(&self) -> Result<(), RestirGiError> {
+        if self.max_depth == 0 {
+            // ReSTIR DI always adds the direct light (depth 1).
+            return Err(RestirGiError::InvalidSetting(
+                "max depth 0 (emission only) is the path tracer's; restir renders depth 1 and more"
+                    .into(),
+            ));
+        }
         self.reuse_params()
             .validate()
             .map_err(RestirGiError::InvalidSetting)

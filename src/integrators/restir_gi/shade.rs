@@ -45,12 +45,15 @@ pub(crate) fn shade(world: &World, domain: Option<&Domain>, r: &GiReservoir) -> 
     if !(big_w > 0.0 && big_w.is_finite()) {
         return (Vec3::ZERO, 0);
     }
-    let Some(c) = y.contribution_at(domain) else {
+    let Some(f) = y.contribution_at(domain) else {
         return (Vec3::ZERO, 0);
     };
+    // A product that overflows drops the GI part alone, not the pixel's direct light.
+    let l = f * big_w;
+    let l = if l.is_finite() { l } else { Vec3::ZERO };
     if r.visible {
-        return (c.f * big_w, 0);
+        return (l, 0);
     }
     let visible = world.visible(domain.p, domain.ng, y.p, y.ng);
-    (if visible { c.f * big_w } else { Vec3::ZERO }, 1)
+    (if visible { l } else { Vec3::ZERO }, 1)
 }

@@ -22,7 +22,7 @@ use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::reuse::{PixelReservoir, Resampling, Shifted};
 use crate::world::World;
 
-use super::sample::{GiContribution, GiSample};
+use super::sample::GiSample;
 
 /// One pixel's ReSTIR GI reservoir.
 pub type GiReservoir = PixelReservoir<GiSample>;
@@ -96,31 +96,26 @@ impl<'w> GiShift<'w> {
 impl Resampling for GiShift<'_> {
     type Sample = GiSample;
     type Domain = Domain;
-    type Eval = GiContribution;
+    type Eval = ();
     const TEMPORAL_STREAM: u64 = super::STAGE_TEMPORAL;
     const SPATIAL_STREAM: u64 = super::STAGE_SPATIAL;
 
-    fn shift(
-        &self,
-        y: &GiSample,
-        from: &Domain,
-        to: &Domain,
-    ) -> Option<Shifted<GiSample, GiContribution>> {
+    fn shift(&self, y: &GiSample, from: &Domain, to: &Domain) -> Option<Shifted<GiSample, ()>> {
         // A glossy sample point stays where it was drawn (docs/restir.md §11).
         if !y.is_reconnectable() && !same_domain(from, to) {
             return None;
         }
-        let c = y.contribution_at(to)?;
+        let f = y.contribution_at(to)?;
         let jacobian = self.jacobian(y, from.p, to.p);
         (jacobian > 0.0).then_some(Shifted {
             sample: *y,
-            p_hat: target_of(c.f),
+            p_hat: target_of(f),
             jacobian,
-            eval: c,
+            eval: (),
         })
     }
 
-    fn visible(&self, at: &Domain, shifted: &Shifted<GiSample, GiContribution>) -> bool {
+    fn visible(&self, at: &Domain, shifted: &Shifted<GiSample, ()>) -> bool {
         let y = &shifted.sample;
         self.world.visible(at.p, at.ng, y.p, y.ng)
     }

@@ -543,3 +543,37 @@ fn restir_image_is_identical_for_one_and_two_threads() {
         );
     }
 }
+
+#[test]
+fn restir_at_max_depth_1_is_restir_di() {
+    // No indirect light at max depth 1: GI adds nothing and draws no random number that DI
+    // uses, so the image is DI's, bit for bit.
+    let scene = generate::cornell_box();
+    let world = crate::world::World::new(scene.clone()).expect("world");
+    let image = |integrator: IntegratorSettings| {
+        let s = settings_for(&scene, integrator, 3, 4);
+        render(&world, &s, &mut |_| true).expect("render").image
+    };
+    let di = image(IntegratorSettings::RestirDi(RestirDiSettings::default()));
+    let restir = image(IntegratorSettings::Restir(RestirSettings {
+        di: RestirDiSettings::default(),
+        gi: RestirGiSettings {
+            max_depth: 1,
+            ..RestirGiSettings::default()
+        },
+    }));
+    let bits = |i: &crate::film::Image| -> Vec<u32> {
+        i.rgb()
+            .expect("rgb")
+            .iter()
+            .flatten()
+            .map(|v| v.to_bits())
+            .collect()
+    };
+    assert_eq!(bits(&di), bits(&restir));
+    let zero = RestirGiSettings {
+        max_depth: 0,
+        ..RestirGiSettings::default()
+    };
+    assert!(zero.validate().is_err());
+}
