@@ -63,6 +63,17 @@ impl Layer {
     }
 }
 
+/// `camera` moved to its right by 1% of the scene's size and turned left by 1°.
+pub fn moved(camera: &Camera, scene: &Scene) -> Camera {
+    let b = scene.bounds();
+    let offset = 0.01 * (b.max - b.min).length();
+    let mut c = camera.clone();
+    c.world_from_camera = c.world_from_camera
+        * glam::Affine3A::from_translation(Vec3::new(offset, 0.0, 0.0))
+        * glam::Affine3A::from_rotation_y(0.0175);
+    c
+}
+
 /// Render settings of one run of the harness: SIZE², `spp` iterations, every thread.
 pub fn settings_for(
     scene: &Scene,

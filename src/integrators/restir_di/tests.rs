@@ -14,8 +14,8 @@ use rayon::prelude::*;
 use super::*;
 use crate::film::{AovSet, Film};
 use crate::integrators::convergence::{
-    self, compare_runs, region_stats, regions, settings_for, Layer, Reference, MAX_REL_SE, REF_SPP,
-    SIZE, Z_LIMIT,
+    self, compare_runs, moved, region_stats, regions, settings_for, Layer, Reference, MAX_REL_SE,
+    REF_SPP, SIZE, Z_LIMIT,
 };
 use crate::integrators::iteration::{Iterate, View};
 use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
@@ -233,17 +233,6 @@ fn converges_to_the_path_tracer_on_glossy_surfaces() {
 #[test]
 fn converges_to_the_path_tracer_with_punctual_lights() {
     check_scene("punctual_lights", generate::punctual_lights());
-}
-
-/// `camera` moved to its right by 1% of the scene's size and turned left by 1°.
-fn moved(camera: &Camera, scene: &Scene) -> Camera {
-    let b = scene.bounds();
-    let offset = 0.01 * (b.max - b.min).length();
-    let mut c = camera.clone();
-    c.world_from_camera = c.world_from_camera
-        * glam::Affine3A::from_translation(Vec3::new(offset, 0.0, 0.0))
-        * glam::Affine3A::from_rotation_y(0.0175);
-    c
 }
 
 #[test]

@@ -256,7 +256,11 @@ fn gi_runs(
             g.set_jacobian_fault(jacobian);
             let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
             for i in 0..ITERATIONS {
-                restir.iterate(&s.view(), i, &mut film);
+                let view = View {
+                    camera: &r.cameras[i as usize % r.cameras.len()],
+                    ..s.view()
+                };
+                restir.iterate(&view, i, &mut film);
             }
             r.layer.luminance(&film.image())
         })
@@ -426,6 +430,33 @@ fn gi_converges_to_the_path_tracer_with_punctual_lights() {
         budget,
         configs,
         false,
+    );
+}
+
+#[test]
+fn gi_converges_with_a_moving_camera_and_a_binding_m_cap() {
+    // The camera alternates between two poses, so temporal reuse reprojects onto the previous
+    // iteration's primary hits (reconnections with Jacobians ≠ 1 every iteration) and rejects
+    // disoccluded pixels; an M cap of 1 binds from the second iteration on.
+    let scene = generate::cornell_box();
+    let base = scene.cameras[0].clone();
+    let cameras = vec![base.clone(), convergence::moved(&base, &scene)];
+    let path = PathSettings {
+        max_depth: DEPTH,
+        ..PathSettings::default()
+    };
+    let r = convergence::reference_along(scene, cameras, REF_SPP / 2, path, Layer::Indirect);
+    let (label, mut gi) = config(Pairwise, true, 5, 1);
+    gi.m_cap = 1.0;
+    let (worst, rel, failures) = compare(&r, &gi, RUNS, JacobianFault::None);
+    println!(
+        "moving camera, {label}, M cap 1: relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
+    );
+    assert!(
+        failures.is_empty(),
+        "ReSTIR GI is biased:\n{}",
+        failures.join("\n")
     );
 }
 
