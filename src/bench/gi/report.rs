@@ -407,6 +407,7 @@ mod tests {
                 max_depth: 5,
                 restir: RestirSettings {
                     gi: RestirGiSettings {
+                        m_cap: 20.0,
                         radius: 4.0,
                         bias_correction: BiasCorrection::Talbot,
                         ..RestirGiSettings::default()
@@ -486,6 +487,10 @@ mod tests {
     #[test]
     fn markdown_states_machine_scenes_and_settings() {
         let md = fake_report().to_markdown();
+        let gi_defaults_end = format!(
+            "in {} px, pairwise bias correction.",
+            RestirGiSettings::default().radius
+        );
         for needle in [
             "# ReSTIR GI benchmark: test-cpu-2c",
             "Test CPU, 2 logical cores",
@@ -498,7 +503,7 @@ mod tests {
             "bounces. The \"restir\" row uses: DI: 32 light and 1 BSDF candidates",
             "pairwise bias correction; GI: temporal reuse on with M cap 20, 1 spatial pass of 5 neighbours in 4 px, talbot bias correction.",
             "\"restir, defaults\" uses the library defaults: DI:",
-            "in 30 px, pairwise bias correction.",
+            gi_defaults_end.as_str(),
             "## Reference",
             "## Time per iteration by pass",
             "## `restir` rays per pixel per iteration",
