@@ -180,9 +180,7 @@ impl<'w> RestirDi<'w> {
         iteration: u32,
     ) -> u64 {
         let pixels = view.pixels();
-        if self.reservoirs.current.len() != pixels || !surfaces.has_history() {
-            // A new size (or the first iteration): no history.
-            self.reservoirs.resize(pixels);
+        if self.reservoirs.reset_without_history(surfaces, pixels) {
             self.cache = vec![CacheEntry::default(); pixels];
         }
         let rays_before = self.stats.rays();
@@ -223,21 +221,16 @@ impl<'w> RestirDi<'w> {
         }
         clock.lap(&mut seconds.visibility);
 
-        // 4. Temporal reuse.
-        if settings.temporal {
-            stats.mis_shadow_rays +=
-                reservoirs.temporal_pass(surfaces, &technique, reuse, view, iteration);
-        }
-        clock.lap(&mut seconds.temporal);
-
-        // 5. Spatial reuse.
-        if settings.spatial_samples > 0 {
-            for pass in 0..settings.spatial_passes {
-                stats.mis_shadow_rays += reservoirs
-                    .spatial_pass(surfaces, &technique, reuse, view.seed, iteration, pass);
-            }
-        }
-        clock.lap(&mut seconds.spatial);
+        // 4–5. Temporal and spatial reuse.
+        stats.mis_shadow_rays += reservoirs.reuse(
+            surfaces,
+            &technique,
+            reuse,
+            view,
+            iteration,
+            &mut clock,
+            (&mut seconds.temporal, &mut seconds.spatial),
+        );
         stats.rays() - rays_before
     }
 

@@ -121,8 +121,10 @@ impl RestirDiSettings {
     /// The settings of the generic reuse passes.
     pub(crate) fn reuse_params(&self) -> ReuseParams {
         ReuseParams {
+            temporal: self.temporal,
             m_cap: self.m_cap,
             spatial_samples: self.spatial_samples,
+            spatial_passes: self.spatial_passes,
             radius: self.radius,
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,

@@ -132,16 +132,14 @@ impl<'w> RestirGi<'w> {
         view: &View<'_>,
         iteration: u32,
     ) -> u64 {
-        let pixels = view.pixels();
-        if self.reservoirs.current.len() != pixels || !surfaces.has_history() {
-            self.reservoirs.resize(pixels);
-        }
+        self.reservoirs
+            .reset_without_history(surfaces, view.pixels());
         if self.settings.max_depth < 2 {
             // No indirect light: the reservoirs stay empty.
             return 0;
         }
         let rays_before = self.stats.rays();
-        let (settings, reuse, technique) = (&self.settings, &self.reuse, &self.shift);
+        let (reuse, technique) = (&self.reuse, &self.shift);
         let (stats, reservoirs) = (&mut self.stats, &mut self.reservoirs);
         let seconds = &mut stats.pass_seconds;
         let mut clock = PassClock::start();
@@ -156,19 +154,15 @@ impl<'w> RestirGi<'w> {
         );
         clock.lap(&mut seconds.initial_sample);
 
-        if settings.temporal {
-            stats.mis_shadow_rays +=
-                reservoirs.temporal_pass(surfaces, technique, reuse, view, iteration);
-        }
-        clock.lap(&mut seconds.temporal);
-
-        if settings.spatial_samples > 0 {
-            for pass in 0..settings.spatial_passes {
-                stats.mis_shadow_rays +=
-                    reservoirs.spatial_pass(surfaces, technique, reuse, view.seed, iteration, pass);
-            }
-        }
-        clock.lap(&mut seconds.spatial);
+        stats.mis_shadow_rays += reservoirs.reuse(
+            surfaces,
+            technique,
+            reuse,
+            view,
+            iteration,
+            &mut clock,
+            (&mut seconds.temporal, &mut seconds.spatial),
+        );
         stats.rays() - rays_before
     }
 

@@ -90,8 +90,10 @@ impl RestirGiSettings {
     /// point is the first hit of a ray from the pixel, so it is visible by construction.
     pub(crate) fn reuse_params(&self) -> ReuseParams {
         ReuseParams {
+            temporal: self.temporal,
             m_cap: self.m_cap,
             spatial_samples: self.spatial_samples,
+            spatial_passes: self.spatial_passes,
             radius: self.radius,
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,

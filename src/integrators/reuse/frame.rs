@@ -10,7 +10,7 @@
 use rayon::prelude::*;
 
 use crate::integrators::gbuffer::GBufferTexel;
-use crate::integrators::iteration::View;
+use crate::integrators::iteration::{PassClock, View};
 use crate::sampling::Rng;
 use crate::scene::Camera;
 
@@ -140,6 +140,51 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
             previous: vec![PixelReservoir::default(); pixels],
             scratch: vec![PixelReservoir::default(); pixels],
         };
+    }
+
+    /// Empties the reservoirs when `surfaces` has no history for them (the first iteration, or
+    /// a new image size); returns whether it did.
+    pub fn reset_without_history<D: Clone + Send + Sync>(
+        &mut self,
+        surfaces: &Surfaces<D>,
+        pixels: usize,
+    ) -> bool {
+        let stale = self.current.len() != pixels || !surfaces.has_history();
+        if stale {
+            self.resize(pixels);
+        }
+        stale
+    }
+
+    /// Stages 4 and 5: temporal reuse when `params.temporal`, then `params.spatial_passes`
+    /// spatial passes when there are spatial samples, each pass's time lapped on `clock` into
+    /// `seconds` (temporal, spatial). Returns the MIS shadow rays traced.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn reuse<R: Resampling<Sample = S>>(
+        &mut self,
+        surfaces: &Surfaces<R::Domain>,
+        technique: &R,
+        params: &ReuseParams,
+        view: &View<'_>,
+        iteration: u32,
+        clock: &mut PassClock,
+        seconds: (&mut f64, &mut f64),
+    ) -> u64
+    where
+        R::Domain: Clone,
+    {
+        let mut rays = 0;
+        if params.temporal {
+            rays += self.temporal_pass(surfaces, technique, params, view, iteration);
+        }
+        clock.lap(seconds.0);
+        if params.spatial_samples > 0 {
+            for pass in 0..params.spatial_passes {
+                rays += self.spatial_pass(surfaces, technique, params, view.seed, iteration, pass);
+            }
+        }
+        clock.lap(seconds.1);
+        rays
     }
 
     /// Ends an iteration: its final reservoirs become the history.

@@ -84,10 +84,14 @@ impl FromStr for BiasCorrection {
 /// The settings of the reuse passes, as a ReSTIR variant's settings give them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReuseParams {
+    /// Reuse the previous iteration's reservoirs.
+    pub temporal: bool,
     /// Cap of the history's confidence, in multiples of the current one.
     pub m_cap: f32,
     /// Spatial neighbours per pass (at most [`MAX_SPATIAL_SAMPLES`]).
     pub spatial_samples: u32,
+    /// Spatial passes (ping-pong).
+    pub spatial_passes: u32,
     /// Radius of the neighbour disk in pixels.
     pub radius: f32,
     /// Smallest cosine between a neighbour's shading normal and this pixel's.
@@ -141,8 +145,10 @@ impl ReuseParams {
     /// Settings for tests of the MIS weights alone (the pass settings are unused there).
     pub(crate) fn for_weights(bias_correction: BiasCorrection, filtered: bool) -> Self {
         ReuseParams {
+            temporal: true,
             m_cap: 20.0,
             spatial_samples: 5,
+            spatial_passes: 1,
             radius: 1.0,
             normal_threshold: 0.9,
             depth_threshold: 0.1,
