@@ -68,3 +68,21 @@ impl Domain {
 pub fn target_of(f: Vec3) -> f32 {
     luminance(f).max(0.0)
 }
+
+/// The shading domains of the primary hits of a 24 × 24 view of the scene's first camera (the
+/// real domains the MIS tests draw from).
+#[cfg(test)]
+pub(crate) fn test_domains(world: &World) -> Vec<Domain> {
+    let camera = world.scene.cameras[0].clone();
+    let view = crate::integrators::iteration::View {
+        width: 24,
+        height: 24,
+        seed: 5,
+        camera: &camera,
+    };
+    let mut texels = vec![GBufferTexel::default(); view.pixels()];
+    crate::integrators::gbuffer::build(world, &view, 0, &mut texels);
+    let mut domains = vec![None; view.pixels()];
+    build(world, &texels, &mut domains);
+    domains.into_iter().flatten().collect()
+}

@@ -86,10 +86,8 @@ mod tests {
     //! visibility in the targets. Deterministic and far more sensitive than image statistics.
 
     use super::*;
-    use crate::integrators::gbuffer;
-    use crate::integrators::iteration::View;
-    use crate::integrators::reuse::mis::{weights_of_own_samples, ReuseInput, UnitSumTally};
-    use crate::integrators::reuse::{BiasCorrection, ReuseParams, MAX_SPATIAL_SAMPLES};
+    use crate::integrators::reuse::mis::{random_picks, record_case, UnitSumTally};
+    use crate::integrators::reuse::{BiasCorrection, ReuseParams};
     use crate::sampling::Rng;
     use crate::scene::{generate, Scene};
     use glam::Vec2;
@@ -97,28 +95,14 @@ mod tests {
     /// `(worst |Σ m_i − 1|, cases off by more than 1e-4, cases checked)` on `scene`.
     fn check(scene: Scene, mode: BiasCorrection, filtered: bool) -> (f32, usize, usize) {
         let world = World::new(scene).expect("world");
-        let camera = world.scene.cameras[0].clone();
-        let view = View {
-            width: 24,
-            height: 24,
-            seed: 5,
-            camera: &camera,
-        };
-        let mut texels = vec![Default::default(); view.pixels()];
-        gbuffer::build(&world, &view, 0, &mut texels);
-        let mut domains = vec![None; view.pixels()];
-        crate::integrators::domain::build(&world, &texels, &mut domains);
-        let domains: Vec<Domain> = domains.into_iter().flatten().collect();
+        let domains = crate::integrators::domain::test_domains(&world);
         let technique = DiShift { world: &world };
         let params = ReuseParams::for_weights(mode, filtered);
         let lights = &world.lights;
         let mut rng = Rng::new(2020, 7);
         let mut tally = UnitSumTally::default();
         for _ in 0..4_000 {
-            let k = 1 + rng.next_below(MAX_SPATIAL_SAMPLES + 1) as usize;
-            let picked: Vec<&Domain> = (0..k)
-                .map(|_| &domains[rng.next_below(domains.len() as u32) as usize])
-                .collect();
+            let picked = random_picks(&domains, &mut rng);
             let light = rng.next_below(lights.len() as u32);
             let Some(ls) = lights.sample_point(light, Vec2::new(rng.next_f32(), rng.next_f32()))
             else {
@@ -148,14 +132,14 @@ mod tests {
                     r
                 })
                 .collect();
-            let inputs: Vec<ReuseInput<'_, DiShift>> = (0..k)
-                .map(|i| ReuseInput {
-                    reservoir: &reservoirs[i],
-                    domain: picked[i],
-                    confidence: [1.0, 3.0, 32.0, 640.0][rng.next_below(4) as usize],
-                })
-                .collect();
-            tally.record(&weights_of_own_samples(&technique, &inputs, &params));
+            record_case(
+                &technique,
+                &picked,
+                &reservoirs,
+                &params,
+                &mut rng,
+                &mut tally,
+            );
         }
         (tally.worst, tally.off, tally.checked)
     }

@@ -13,12 +13,11 @@ use crate::integrators::convergence::{
     self, compare_runs, settings_for, Layer, Reference, REF_SPP, Z_LIMIT,
 };
 use crate::integrators::domain;
-use crate::integrators::gbuffer;
 use crate::integrators::iteration::{Iterate, View};
 use crate::integrators::render::{render, IntegratorSettings, RestirSettings};
 use crate::integrators::restir::Restir;
-use crate::integrators::reuse::mis::{weights_of_own_samples, MisFault, ReuseInput, UnitSumTally};
-use crate::integrators::reuse::{BiasCorrection, Resampling, MAX_SPATIAL_SAMPLES};
+use crate::integrators::reuse::mis::{random_picks, record_case, MisFault, UnitSumTally};
+use crate::integrators::reuse::{BiasCorrection, Resampling};
 use crate::integrators::{PathSettings, RestirDiSettings};
 use crate::materials::SurfaceParams;
 use crate::sampling::Rng;
@@ -124,18 +123,7 @@ fn jacobian_matches_finite_difference_solid_angles() {
 /// random sets of real domains of `scene` holding real GI samples.
 fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
     let world = crate::world::World::new(scene).expect("world");
-    let camera = world.scene.cameras[0].clone();
-    let view = View {
-        width: 24,
-        height: 24,
-        seed: 5,
-        camera: &camera,
-    };
-    let mut texels = vec![Default::default(); view.pixels()];
-    gbuffer::build(&world, &view, 0, &mut texels);
-    let mut domains = vec![None; view.pixels()];
-    domain::build(&world, &texels, &mut domains);
-    let domains: Vec<domain::Domain> = domains.into_iter().flatten().collect();
+    let domains = domain::test_domains(&world);
     let settings = RestirGiSettings {
         max_depth: DEPTH,
         bias_correction: mode,
@@ -147,10 +135,7 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
     let mut rng = Rng::new(2021, 7);
     let mut tally = UnitSumTally::default();
     for _ in 0..3_000 {
-        let k = 1 + rng.next_below(MAX_SPATIAL_SAMPLES + 1) as usize;
-        let picked: Vec<&domain::Domain> = (0..k)
-            .map(|_| &domains[rng.next_below(domains.len() as u32) as usize])
-            .collect();
+        let picked = random_picks(&domains, &mut rng);
         let (r0, _) = initial::initial_reservoir(&world, &tracer, picked[0], &mut rng);
         let Some(sample) = r0.sample().filter(|_| r0.is_usable()) else {
             continue;
@@ -175,14 +160,14 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
                 r
             })
             .collect();
-        let inputs: Vec<ReuseInput<'_, GiShift>> = (0..k)
-            .map(|i| ReuseInput {
-                reservoir: &reservoirs[i],
-                domain: picked[i],
-                confidence: [1.0, 3.0, 32.0, 640.0][rng.next_below(4) as usize],
-            })
-            .collect();
-        tally.record(&weights_of_own_samples(&technique, &inputs, &params));
+        record_case(
+            &technique,
+            &picked,
+            &reservoirs,
+            &params,
+            &mut rng,
+            &mut tally,
+        );
     }
     (tally.worst, tally.off, tally.checked)
 }

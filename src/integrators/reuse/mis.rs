@@ -280,6 +280,39 @@ pub(crate) fn weights_of_own_samples<R: Resampling>(
         .collect()
 }
 
+/// 1 to [`MAX_INPUTS`] domains drawn from `domains` with replacement, the first canonical (the
+/// inputs of one unit-sum test case).
+#[cfg(test)]
+pub(crate) fn random_picks<'d, D>(domains: &'d [D], rng: &mut Rng) -> Vec<&'d D> {
+    let k = 1 + rng.next_below(MAX_SPATIAL_SAMPLES + 1) as usize;
+    (0..k)
+        .map(|_| &domains[rng.next_below(domains.len() as u32) as usize])
+        .collect()
+}
+
+/// Records in `tally` the weights of one test case: `reservoirs[i]` at `picked[i]`, each with a
+/// random confidence (1, 3, 32 or 640).
+#[cfg(test)]
+pub(crate) fn record_case<R: Resampling>(
+    technique: &R,
+    picked: &[&R::Domain],
+    reservoirs: &[PixelReservoir<R::Sample>],
+    params: &ReuseParams,
+    rng: &mut Rng,
+    tally: &mut UnitSumTally,
+) {
+    let inputs: Vec<ReuseInput<'_, R>> = picked
+        .iter()
+        .zip(reservoirs)
+        .map(|(&domain, reservoir)| ReuseInput {
+            reservoir,
+            domain,
+            confidence: [1.0, 3.0, 32.0, 640.0][rng.next_below(4) as usize],
+        })
+        .collect();
+    tally.record(&weights_of_own_samples(technique, &inputs, params));
+}
+
 /// How far from one the MIS weights of many test cases summed (see
 /// [`weights_of_own_samples`]).
 #[cfg(test)]
