@@ -850,6 +850,8 @@ mod tests {
             "2",
             "--visibility-cache",
             "true",
+            "--temporal",
+            "true",
         ])
         .expect("parse");
         assert_eq!(
@@ -862,6 +864,7 @@ mod tests {
                 spatial_samples: 3,
                 spatial_passes: 2,
                 visibility_cache: true,
+                temporal: true,
                 ..RestirDiSettings::default()
             }
         );

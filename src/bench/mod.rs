@@ -248,6 +248,7 @@ impl Method {
                 temporal: false,
                 spatial_passes: 0,
                 visibility_reuse: false,
+                visibility_cache: false,
                 ..restir.clone()
             }),
             Method::RestirNone => with_bias_correction(BiasCorrection::None),

@@ -679,8 +679,7 @@ mod tests {
             "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates, visibility reuse off, \
              temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
             "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates, \
-             visibility reuse off, temporal reuse on with M cap 20, 1 spatial pass of 5 neighbours \
-             in 30 px.",
+             visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
         }
@@ -702,6 +701,7 @@ mod tests {
             spatial_passes: 2,
             spatial_samples: 3,
             visibility_reuse: false,
+            temporal: true,
             visibility_cache: true,
             light_sampler: LightSamplerKind::Uniform,
             ..RestirDiSettings::default()
@@ -709,7 +709,7 @@ mod tests {
         assert_eq!(
             describe_restir(&other),
             "8 light and 1 BSDF candidates, visibility reuse off, temporal reuse on with M cap 5, \
-             2 spatial passes of 3 neighbours in 30 px, visibility cache on, uniform light sampler"
+             2 spatial passes of 3 neighbours in 5 px, visibility cache on, uniform light sampler"
         );
         let none = RestirDiSettings {
             spatial_passes: 0,

@@ -22,6 +22,10 @@ pub struct Reservoir<T> {
     /// sample, p̂(y) = 0 or the ratio is not finite). Not the resampling weights `w_i` that
     /// [`Self::update`] and [`Self::merge`] take.
     pub big_w: f32,
+    /// The target function at `y` that [`Self::finalize`] divided by: p̂(y) at the domain the
+    /// reservoir was built for (0 when W is 0). Reuse reads it instead of evaluating a sample's
+    /// target at its own domain again (docs/restir.md §6).
+    pub p_hat: f32,
 }
 
 impl<T> Default for Reservoir<T> {
@@ -38,6 +42,7 @@ impl<T> Reservoir<T> {
             w_sum: 0.0,
             m: 0.0,
             big_w: 0.0,
+            p_hat: 0.0,
         }
     }
 
@@ -70,9 +75,9 @@ impl<T> Reservoir<T> {
     }
 
     /// Sets the unbiased contribution weight `W = w_sum / p̂(y)` (0 when there is no sample or
-    /// `p̂(y)` is not positive), where `p_hat_y` is the target function at the selected sample.
-    /// A W that is not finite (a p̂ so small that the ratio overflows) is 0 as well, so that no
-    /// infinite weight reaches reuse or shading.
+    /// `p̂(y)` is not positive), where `p_hat_y` is the target function at the selected sample,
+    /// and keeps `p_hat_y` as [`Self::p_hat`]. A W that is not finite (a p̂ so small that the
+    /// ratio overflows) is 0 as well, so that no infinite weight reaches reuse or shading.
     #[inline]
     pub fn finalize(&mut self, p_hat_y: f32) {
         let big_w = if self.y.is_some() && p_hat_y > 0.0 && p_hat_y.is_finite() {
@@ -81,6 +86,7 @@ impl<T> Reservoir<T> {
             0.0
         };
         self.big_w = if big_w.is_finite() { big_w } else { 0.0 };
+        self.p_hat = if self.big_w > 0.0 { p_hat_y } else { 0.0 };
     }
 
     /// Drops the sample (visibility reuse: an occluded sample gets `W = 0`); the confidence
@@ -88,6 +94,7 @@ impl<T> Reservoir<T> {
     #[inline]
     pub fn discard_sample(&mut self) {
         self.big_w = 0.0;
+        self.p_hat = 0.0;
     }
 }
 

@@ -57,12 +57,11 @@
 //!   640 × 360, single pixels by an RMS of 0.4–1.1% of the mean.
 //!
 //! # Stills
-//! The defaults are the paper's real-time ones. For a still at a small resolution the spatial
-//! radius matters most: in the many-light benchmark at 160 × 90 pixels a 3 px radius (the
-//! paper's 30 px per 1920 px of width) has 3–4x lower error in the same time than the default
-//! 30 px. At a fixed camera temporal reuse correlates the iterations the film averages: with the
-//! default M cap of 20 it was about 1.2x worse than `--no-temporal`, with an M cap of 5 about
-//! 1.15x better (32k lights, 3 seeds, 3 s each).
+//! The defaults are for stills (the reasons, measured, are in `settings.rs`): temporal reuse
+//! off, since at a fixed camera it correlates the iterations the film averages, and a 5 px
+//! spatial radius, since close neighbours have similar domains. The paper's real-time settings
+//! (temporal reuse with an M cap of 20, 30 px) were 2.1x worse at equal time on the default
+//! scene and 3-4x worse in the many-light benchmark.
 
 mod candidates;
 mod light_tiles;

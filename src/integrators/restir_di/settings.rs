@@ -75,12 +75,23 @@ impl Default for RestirDiSettings {
             // At a fixed camera it costs more shadow rays (one here and the ray-traced MIS
             // weights it makes necessary) than it saves in variance (measured in the benchmark).
             visibility_reuse: false,
-            temporal: true,
-            // The paper's cap of 20 × the current confidence.
+            // Off for stills: the film averages the iterations, and temporal reuse correlates
+            // them. Measured on the default scene (320x180, 16 iterations, radius 5, 2 seeds,
+            // relMSE of the direct light): no temporal reuse 0.0136, M cap 1 0.0139, M cap 3
+            // 0.0148; at equal time, with the paper's cap 20 and 30 px, 2.1x worse than without
+            // (the benchmark plaza: 3-4x, bench/results-*.md). Turn it on for animation.
+            temporal: false,
+            // The paper's cap of 20 × the current confidence (when temporal reuse is on).
             m_cap: 20.0,
-            // The paper's k = 5 neighbours in a 30-pixel disk, one pass.
+            // The paper's k = 5 neighbours, one pass: 8 neighbours or a second pass gain 5% and
+            // 11% per iteration and cost 17% and 30% more time (default scene, 320x180).
             spatial_samples: 5,
-            radius: 30.0,
+            // A small disk: neighbours close by have similar domains, so their MIS weights are
+            // high. Default scene, no temporal reuse, relMSE of the direct light: at 320x180
+            // (8 s, 2 seeds, per iteration) 3 px ≈ 6 px < 10 px (+5%) < 20 px (+13%); at
+            // 640x360 (8 iterations) 5 px 0.0194, 10 px 0.0200, 20 px 0.0216. The paper's
+            // 30 px is for a moving camera at 1920x1080.
+            radius: 5.0,
             spatial_passes: 1,
             // The paper's similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
@@ -106,6 +117,9 @@ impl RestirDiSettings {
         self.reuse_params()
             .validate()
             .map_err(RestirDiError::InvalidSetting)?;
+        if self.visibility_cache && !self.temporal {
+            return bad("the visibility cache serves the samples temporal reuse keeps: it needs temporal reuse".into());
+        }
         if self.visibility_cache_max_offset < 0.0 || self.visibility_cache_max_offset.is_nan() {
             return bad("visibility cache offset is negative".into());
         }

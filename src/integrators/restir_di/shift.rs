@@ -86,7 +86,7 @@ mod tests {
     //! visibility in the targets. Deterministic and far more sensitive than image statistics.
 
     use super::*;
-    use crate::integrators::reuse::mis::{random_picks, record_case, UnitSumTally};
+    use crate::integrators::reuse::mis::{holding, random_picks, record_case, UnitSumTally};
     use crate::integrators::reuse::{BiasCorrection, ReuseParams};
     use crate::sampling::Rng;
     use crate::scene::{generate, Scene};
@@ -122,9 +122,7 @@ mod tests {
             let reservoirs: Vec<DiReservoir> = picked
                 .iter()
                 .map(|d| {
-                    let mut r = DiReservoir::default();
-                    r.reservoir.y = Some(sample);
-                    r.reservoir.big_w = 1.0;
+                    let mut r = holding(&technique, sample, d, 1.0);
                     let seen = technique
                         .shift(&sample, d, d)
                         .is_some_and(|s| technique.visible(d, &s));

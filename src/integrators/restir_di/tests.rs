@@ -443,6 +443,7 @@ fn wrong_mis_weights_are_caught() {
     for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
         let rs = RestirDiSettings {
             bias_correction: mode,
+            temporal: true,
             ..RestirDiSettings::default()
         };
         // Neighbour weights 2% too small: the weights no longer sum to one (a bias of about 1%
@@ -502,6 +503,20 @@ fn bias_correction_names_parse() {
         ..RestirDiSettings::default()
     };
     assert!(too_many.validate().is_err());
+    let cache_without_history = RestirDiSettings {
+        visibility_cache: true,
+        temporal: false,
+        ..RestirDiSettings::default()
+    };
+    let e = cache_without_history
+        .validate()
+        .expect_err("cache without temporal reuse");
+    assert!(e.to_string().contains("needs temporal reuse"), "{e}");
+    let cache = RestirDiSettings {
+        temporal: true,
+        ..cache_without_history
+    };
+    assert!(cache.validate().is_ok());
 }
 
 /// The mean luminance of `run`'s image of `scene` at 640 × 360 (4 iterations, seed 3) with and
@@ -515,6 +530,8 @@ fn cache_effect(scene: Scene, visibility_reuse: bool) -> (f64, f64, f64, u64) {
             visibility_reuse,
             // Light candidates only: the cache's effect as documented.
             bsdf_candidates: 0,
+            // The cache serves samples that temporal reuse keeps.
+            temporal: true,
             ..RestirDiSettings::default()
         };
         let mut s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 4, 3);

@@ -16,7 +16,7 @@ use crate::integrators::domain;
 use crate::integrators::iteration::{Iterate, View};
 use crate::integrators::render::{render, IntegratorSettings, RestirSettings};
 use crate::integrators::restir::Restir;
-use crate::integrators::reuse::mis::{random_picks, record_case, MisFault, UnitSumTally};
+use crate::integrators::reuse::mis::{holding, random_picks, record_case, MisFault, UnitSumTally};
 use crate::integrators::reuse::{BiasCorrection, Resampling};
 use crate::integrators::{PathSettings, RestirDiSettings};
 use crate::materials::SurfaceParams;
@@ -146,13 +146,12 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
             .iter()
             .enumerate()
             .map(|(i, d)| {
-                let mut r = GiReservoir::default();
                 if i > 0 && !sample.is_reconnectable() && !same_domain(picked[0], d) {
+                    let mut r = GiReservoir::default();
                     r.reservoir.m = 1.0;
                     return r;
                 }
-                r.reservoir.y = Some(sample);
-                r.reservoir.big_w = 1.0;
+                let mut r = holding(&technique, sample, d, 1.0);
                 let seen = technique
                     .shift(&sample, picked[0], d)
                     .is_some_and(|s| technique.visible(d, &s));

@@ -96,6 +96,16 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
     }
 
     fn evaluate(&mut self, j: usize, i: usize, y: &R::Sample) -> f32 {
+        let input = &self.inputs[i];
+        // T̃_i(y_i) = p̂_i(y_i) (the identity shift, Jacobian 1) is the target the reservoir
+        // was finalized with; only an untested visibility still needs the shift's ray.
+        if j == i && (!self.filtered || input.reservoir.visible) {
+            let p_hat = input.reservoir.reservoir.p_hat;
+            if j == 0 {
+                self.at_canonical[0] = Some((*y, p_hat));
+            }
+            return p_hat;
+        }
         let to = self.inputs[j].domain;
         let Some(shifted) = self.technique.shift(y, self.inputs[i].domain, to) else {
             return 0.0;
@@ -290,6 +300,23 @@ pub(crate) fn random_picks<'d, D>(domains: &'d [D], rng: &mut Rng) -> Vec<&'d D>
         .collect()
 }
 
+/// A reservoir at `domain` holding `y` with contribution weight `big_w` and its own target as
+/// [`Reservoir::finalize`](crate::sampling::reservoir::Reservoir::finalize) would have kept it
+/// (for tests that build reservoirs by hand).
+#[cfg(test)]
+pub(crate) fn holding<R: Resampling>(
+    technique: &R,
+    y: R::Sample,
+    domain: &R::Domain,
+    big_w: f32,
+) -> PixelReservoir<R::Sample> {
+    let mut r = PixelReservoir::default();
+    r.reservoir.y = Some(y);
+    r.reservoir.big_w = big_w;
+    r.reservoir.p_hat = technique.shift(&y, domain, domain).map_or(0.0, |s| s.p_hat);
+    r
+}
+
 /// Records in `tally` the weights of one test case: `reservoirs[i]` at `picked[i]`, each with a
 /// random confidence (1, 3, 32 or 640).
 #[cfg(test)]
@@ -435,9 +462,7 @@ mod tests {
                 .iter()
                 .map(|d| {
                     let y = d.a + d.s * (y0 - d0.a) / d0.s;
-                    let mut r = PixelReservoir::default();
-                    r.reservoir.y = Some(y);
-                    r.reservoir.big_w = 1.0;
+                    let mut r = holding(&AFFINE, y, d, 1.0);
                     // Some inputs know their sample's visibility, as after visibility reuse.
                     r.visible = y < d.wall && rng.next_f32() < 0.5;
                     r
@@ -511,10 +536,8 @@ mod tests {
             let reservoirs: Vec<PixelReservoir<f32>> = domains
                 .iter()
                 .map(|d| {
-                    let mut r = PixelReservoir::default();
-                    r.reservoir.y = Some(d.centre + d.width * (2.0 * rng.next_f32() - 1.0));
-                    r.reservoir.big_w = 2.0 * d.width;
-                    r
+                    let y = d.centre + d.width * (2.0 * rng.next_f32() - 1.0);
+                    holding(technique, y, d, 2.0 * d.width)
                 })
                 .collect();
             let inputs: Vec<ReuseInput<'_, Affine>> = (0..domains.len())
