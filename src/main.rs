@@ -150,6 +150,8 @@ settings_args! { DiArgs for RestirDiSettings {
     candidates => candidates: u32,
     /// ReSTIR DI: initial BSDF candidates per pixel.
     bsdf_candidates => bsdf_candidates: u32,
+    /// ReSTIR DI: initial BSDF candidates per pixel where the first hit is glossy (GGX α < 0.2).
+    glossy_bsdf_candidates => glossy_bsdf_candidates: u32,
     /// ReSTIR DI: shadow-test the initial sample (true/false; BSDF candidates imply it).
     visibility_reuse => visibility_reuse: bool,
     /// ReSTIR DI: temporal reuse (true/false).

@@ -448,11 +448,16 @@ impl BenchReport {
 }
 
 /// The initial candidates of `r` in words, e.g. `32 light candidates` or `32 light and 1 BSDF
-/// candidates`.
+/// candidates (4 BSDF at glossy hits)`.
 pub fn describe_candidates(r: &RestirDiSettings) -> String {
-    match r.bsdf_candidates {
+    let base = match r.bsdf_candidates {
         0 => format!("{} light candidates", r.candidates),
         b => format!("{} light and {b} BSDF candidates", r.candidates),
+    };
+    if r.glossy_bsdf_candidates == r.bsdf_candidates {
+        base
+    } else {
+        format!("{base} ({} BSDF at glossy hits)", r.glossy_bsdf_candidates)
     }
 }
 
@@ -675,10 +680,10 @@ mod tests {
     fn header_states_the_restir_settings() {
         let md = fake_report().to_markdown();
         for needle in [
-            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates)",
-            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates, visibility reuse off, \
+            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates (4 BSDF at glossy hits))",
+            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), visibility reuse off, \
              temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
-            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates, \
+            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), \
              visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
@@ -690,7 +695,7 @@ mod tests {
         };
         let md = report.to_markdown();
         assert!(
-            md.contains("the ReSTIR rows use the default settings: 32 light and 1 BSDF candidates")
+            md.contains("the ReSTIR rows use the default settings: 32 light and 1 BSDF candidates (4 BSDF at glossy hits)")
                 && !md.contains("uses the library defaults"),
             "expected the defaults stated once in:\n{md}"
         );
@@ -708,7 +713,7 @@ mod tests {
         };
         assert_eq!(
             describe_restir(&other),
-            "8 light and 1 BSDF candidates, visibility reuse off, temporal reuse on with M cap 5, \
+            "8 light and 1 BSDF candidates (4 BSDF at glossy hits), visibility reuse off, temporal reuse on with M cap 5, \
              2 spatial passes of 3 neighbours in 5 px, visibility cache on, uniform light sampler"
         );
         let none = RestirDiSettings {

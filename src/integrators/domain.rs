@@ -40,6 +40,8 @@ pub struct Domain {
     pub bsdf: Bsdf,
     /// What the BSDF's sampling density needs of `wo` (computed once).
     pub wo_terms: WoTerms,
+    /// The material is glossy here ([`SurfaceParams::is_glossy`](crate::materials::SurfaceParams::is_glossy)).
+    pub glossy: bool,
 }
 
 impl Domain {
@@ -49,7 +51,8 @@ impl Domain {
             return None;
         }
         let material = world.scene.materials.get(t.material as usize)?;
-        let bsdf = Bsdf::new(&material.resolve(&world.scene.textures, &t.uvs), t.ns);
+        let params = material.resolve(&world.scene.textures, &t.uvs);
+        let bsdf = Bsdf::new(&params, t.ns);
         let wo_local = bsdf.to_local(t.wo);
         Some(Domain {
             p: t.p,
@@ -59,6 +62,7 @@ impl Domain {
             wo_local,
             wo_terms: bsdf.wo_terms(wo_local),
             bsdf,
+            glossy: params.is_glossy(),
         })
     }
 }

@@ -44,6 +44,20 @@ impl Default for SurfaceParams {
     }
 }
 
+/// Largest GGX α of a glossy specular lobe (roughness ≈ 0.45): narrower lobes are where light
+/// sampling rarely lands and a sample point cannot be shared by reconnection
+/// (docs/restir.md §3 and §11).
+pub const GLOSSY_MAX_ALPHA: f32 = 0.2;
+
+impl SurfaceParams {
+    /// True when the surface has a specular lobe (metallic or dielectric) with GGX α below
+    /// [`GLOSSY_MAX_ALPHA`]; a Lambertian surface (no specular lobe) never is.
+    pub fn is_glossy(&self) -> bool {
+        let lambertian = self.metallic == 0.0 && self.specular == 0.0;
+        !lambertian && self.roughness * self.roughness < GLOSSY_MAX_ALPHA
+    }
+}
+
 /// A glTF metallic-roughness material. Factors are linear; each texture multiplies its factor.
 #[derive(Clone, Debug)]
 pub struct Material {

@@ -2,7 +2,9 @@
 //! light samples from the light sampler (O(1) alias table) and
 //! [`LightSet::sample_point`](crate::lights::LightSet::sample_point), by default through the
 //! iteration's presampled light tiles ([`super::light_tiles`]), optionally
-//! `bsdf_candidates` BSDF-sampled directions that hit an emitter, streamed through one reservoir.
+//! `bsdf_candidates` BSDF-sampled directions that hit an emitter (`glossy_bsdf_candidates` at a
+//! glossy primary hit), streamed through one reservoir. The counts M_l and M_b are the
+//! domain's own: RIS at each domain stays unbiased whatever they are.
 //!
 //! Source densities are in the mixed area/counting measure of [`super::domain`]:
 //! `p_light(x) = pmf · pdf_area` (a mass `pmf` for punctual lights) and, for BSDF sampling,
@@ -71,7 +73,11 @@ pub(crate) fn pass(
                     tile,
                     domain,
                     settings.candidates,
-                    settings.bsdf_candidates,
+                    if domain.glossy {
+                        settings.glossy_bsdf_candidates
+                    } else {
+                        settings.bsdf_candidates
+                    },
                     &mut rng,
                 );
                 bsdf_rays += rays;

@@ -21,6 +21,10 @@ pub struct RestirDiSettings {
     /// Initial BSDF candidates per pixel, MIS-combined with the light candidates (balance
     /// heuristic in area measure); implies the visibility test.
     pub bsdf_candidates: u32,
+    /// Initial BSDF candidates per pixel where the primary hit is glossy
+    /// ([`SurfaceParams::is_glossy`](crate::materials::SurfaceParams::is_glossy)), in place of
+    /// `bsdf_candidates`: light candidates rarely land in a narrow lobe.
+    pub glossy_bsdf_candidates: u32,
     /// How light candidates choose a light.
     pub light_sampler: LightSamplerKind,
     /// Draw light candidates from tiles of light points presampled once per iteration
@@ -68,6 +72,13 @@ impl Default for RestirDiSettings {
             // 23-50% more time per iteration (its ray, visibility reuse and the ray-traced MIS
             // weights it implies) and 1-8% more relMSE at equal time, at 1k and 32k lights.
             bsdf_candidates: 1,
+            // On a glossy surface ReSTIR DI is as good as its BSDF candidates (light candidates
+            // rarely land in the lobe, and neighbours' samples rarely fit it). Default scene,
+            // 320x180, 12 iterations, 2 seeds, relMSE of the direct light on the gold sphere
+            // (α = 0.014) with 1, 4 and 8: 0.049, 0.032, 0.025 (whole image 0.0175, 0.0168,
+            // 0.0165). On the glossy test scene (a metal floor of α = 0.09) the error did not
+            // change while 4 and 8 cost 5% and 11% more time: 4 is the compromise.
+            glossy_bsdf_candidates: 4,
             light_sampler: LightSamplerKind::Power,
             // A candidate pass whose cost does not grow with the light count (measured in the
             // benchmark: 70.6 ms against 279.5 ms at a million lights).
@@ -127,9 +138,10 @@ impl RestirDiSettings {
     }
 
     /// Whether the domains' supports are visibility-filtered (docs/restir.md §4): visibility
-    /// reuse zeroes occluded samples, and BSDF candidates are visible by construction.
+    /// reuse zeroes occluded samples, and BSDF candidates are visible by construction (the
+    /// targets of every domain then include visibility, also of those without BSDF candidates).
     pub(crate) fn filtered(&self) -> bool {
-        self.visibility_reuse || self.bsdf_candidates > 0
+        self.visibility_reuse || self.bsdf_candidates > 0 || self.glossy_bsdf_candidates > 0
     }
 
     /// The settings of the generic reuse passes.

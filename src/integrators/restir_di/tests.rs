@@ -127,6 +127,10 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
                     visibility_reuse,
                     // Light candidates only, so that the unfiltered targets are tested too.
                     bsdf_candidates: 0,
+                    glossy_bsdf_candidates: 0,
+                    // The paper's temporal and spatial settings.
+                    temporal: true,
+                    radius: 30.0,
                     ..RestirDiSettings::default()
                 },
                 ITERATIONS,
@@ -139,6 +143,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         RestirDiSettings {
             light_tiles: false,
             visibility_reuse: true,
+            temporal: true,
             ..RestirDiSettings::default()
         },
         ITERATIONS,
@@ -165,6 +170,18 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         RestirDiSettings {
             bsdf_candidates: 2,
             radius: 3.0,
+            temporal: true,
+            ..RestirDiSettings::default()
+        },
+        2 * ITERATIONS,
+    ));
+    // BSDF candidates at glossy hits only: filtered targets at domains without BSDF candidates.
+    out.push((
+        "pairwise, BSDF candidates at glossy hits only, radius 3".to_string(),
+        RestirDiSettings {
+            bsdf_candidates: 0,
+            glossy_bsdf_candidates: 3,
+            radius: 3.0,
             ..RestirDiSettings::default()
         },
         2 * ITERATIONS,
@@ -174,6 +191,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         RestirDiSettings {
             light_sampler: crate::lights::LightSamplerKind::Uniform,
             radius: 3.0,
+            temporal: true,
             ..RestirDiSettings::default()
         },
         2 * ITERATIONS,
@@ -185,6 +203,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             temporal: false,
             visibility_reuse: false,
             bsdf_candidates: 0,
+            glossy_bsdf_candidates: 0,
             radius: 3.0,
             ..RestirDiSettings::default()
         },
@@ -253,6 +272,8 @@ fn converges_with_a_moving_camera_and_a_binding_m_cap() {
                 // Light candidates only, so that visibility reuse off leaves the targets
                 // unfiltered.
                 bsdf_candidates: 0,
+                glossy_bsdf_candidates: 0,
+                temporal: true,
                 m_cap: 1.0,
                 radius: 3.0,
                 ..RestirDiSettings::default()
@@ -330,10 +351,11 @@ fn converges_with_thousands_of_lights() {
     for (label, rs) in [
         ("defaults", RestirDiSettings::default()),
         (
-            "no temporal, radius 3",
+            "temporal reuse, M cap 20, radius 30 (the paper's)",
             RestirDiSettings {
-                temporal: false,
-                radius: 3.0,
+                temporal: true,
+                m_cap: 20.0,
+                radius: 30.0,
                 ..RestirDiSettings::default()
             },
         ),
@@ -375,6 +397,7 @@ fn a_dim_softbox_among_bright_lamps_is_found() {
     // The negative control: without BSDF candidates the estimate is far off (or too noisy).
     let light_only = RestirDiSettings {
         bsdf_candidates: 0,
+        glossy_bsdf_candidates: 0,
         ..RestirDiSettings::default()
     };
     let runs = restir_runs(&r, &light_only, 4 * ITERATIONS, MisFault::None);
@@ -530,6 +553,8 @@ fn cache_effect(scene: Scene, visibility_reuse: bool) -> (f64, f64, f64, u64) {
             visibility_reuse,
             // Light candidates only: the cache's effect as documented.
             bsdf_candidates: 0,
+            glossy_bsdf_candidates: 0,
+            radius: 30.0,
             // The cache serves samples that temporal reuse keeps.
             temporal: true,
             ..RestirDiSettings::default()

@@ -21,7 +21,7 @@
 //!
 //! Cosine sampling is poor where the BSDF at x_s has a sharp lobe (a polished metal showing the
 //! lamps would flicker with fireflies), so a *glossy* sample point (GGX α below
-//! [`RECONNECT_MIN_ALPHA`] with a specular lobe) is sampled as the path tracer would, BSDF
+//! [`GLOSSY_MAX_ALPHA`](crate::materials::GLOSSY_MAX_ALPHA) with a specular lobe) is sampled as the path tracer would, BSDF
 //! sampling and MIS included, and its light is stored as one radiance toward its own primary
 //! hit ([`Outgoing::Fixed`]). Such a sample cannot be shifted: the shift fails for it between
 //! any two different domains, a rule that belongs to the sample and so holds both ways, which
@@ -36,15 +36,11 @@ use glam::Vec3;
 use crate::integrators::domain::Domain;
 use crate::materials::{Bsdf, SurfaceParams};
 
-/// Smallest GGX α of a sample point whose specular lobe still lets the reconnection shift
-/// reuse it (roughness ≈ 0.45); a Lambertian point (no specular lobe) always does.
-pub const RECONNECT_MIN_ALPHA: f32 = 0.2;
-
 /// Whether a sample point with `surface` is reused by reconnection (its continuations cosine-
-/// sampled) rather than path-traced for its own pixel only.
+/// sampled) rather than path-traced for its own pixel only: when it is not glossy
+/// ([`SurfaceParams::is_glossy`]).
 pub fn reconnectable(surface: &SurfaceParams) -> bool {
-    let lambertian = surface.metallic == 0.0 && surface.specular == 0.0;
-    lambertian || surface.roughness * surface.roughness >= RECONNECT_MIN_ALPHA
+    !surface.is_glossy()
 }
 
 /// One path continuing from a sample point: its direction there and its weighted radiance.

@@ -200,6 +200,7 @@ fn cheap_di() -> RestirDiSettings {
     RestirDiSettings {
         candidates: 4,
         bsdf_candidates: 0,
+        glossy_bsdf_candidates: 0,
         temporal: false,
         spatial_samples: 0,
         ..RestirDiSettings::default()
