@@ -84,6 +84,14 @@ typedef enum restir_light_sampler {
   RESTIR_LIGHT_SAMPLER_POWER = 1,
 } restir_light_sampler;
 
+// Samplers of the pixels' uniform numbers (the `sampler` field). Stable values.
+typedef enum restir_sampler {
+  // Independent uniform numbers.
+  RESTIR_SAMPLER_INDEPENDENT = 0,
+  // Owen-scrambled Sobol' points.
+  RESTIR_SAMPLER_SOBOL = 1,
+} restir_sampler;
+
 // A library context: holds the message of the last failed call made with it. Create with
 // `restir_context_new`, free with `restir_context_free`.
 typedef struct restir_context restir_context;
@@ -123,6 +131,9 @@ typedef struct restir_render_settings {
   // first camera, or a camera framing the scene when it has none. Default NULL. Only read
   // during the render call.
   const char *camera;
+  // A `restir_sampler` value. Default RESTIR_SAMPLER_SOBOL. (Appended in version 2: a
+  // caller whose `struct_size` ends before it gets the default.)
+  uint32_t sampler;
 } restir_render_settings;
 
 // Progress callback: called after every iteration with the fraction of the budget spent, in

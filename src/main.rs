@@ -13,6 +13,7 @@ use restir::integrators::{
     RestirGiSettings, RestirSettings,
 };
 use restir::lights::LightSamplerKind;
+use restir::sampling::sampler::SamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
 
@@ -85,6 +86,10 @@ struct RenderArgs {
     /// How lights are chosen for next-event estimation: uniform or power.
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
+    /// Where the pixels' uniform numbers come from: sobol (Owen-scrambled Sobol' points) or
+    /// independent [default: sobol].
+    #[arg(long)]
+    sampler: Option<SamplerKind>,
     #[command(flatten)]
     restir: RestirArgs,
     /// Seed of every random number; the same seed gives the same image for any --threads.
@@ -607,6 +612,7 @@ fn render(args: RenderArgs) -> Result<()> {
         camera,
         aovs: args.aov.unwrap_or_default(),
         integrator,
+        sampler: args.sampler.unwrap_or_default(),
     };
 
     let bar = if std::io::stderr().is_terminal() {

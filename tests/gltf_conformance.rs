@@ -559,6 +559,7 @@ fn renders_without_nan(name: &str, mut scene: Scene) {
         camera,
         aovs: AovSet::EMPTY,
         integrator: IntegratorSettings::default(),
+        sampler: Default::default(),
     };
     let out = integrators::render(&world, &settings, &mut |_| true)
         .unwrap_or_else(|e| panic!("{name}: render: {e}"));

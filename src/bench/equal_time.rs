@@ -237,6 +237,7 @@ fn render(
         camera: camera.clone(),
         aovs: Default::default(),
         integrator: integrator.clone(),
+        sampler: Default::default(),
     };
     integrators::render(world, &s, &mut |_| true).map_err(|source| BenchError::Render {
         scene: label.to_string(),

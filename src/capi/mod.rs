@@ -25,7 +25,7 @@ use crate::integrators::RenderPool;
 
 pub use render::{
     restir_integrator, restir_light_sampler, restir_progress_fn, restir_render_settings,
-    restir_render_settings_default, restir_render_to_buffer, restir_render_to_exr,
+    restir_render_settings_default, restir_render_to_buffer, restir_render_to_exr, restir_sampler,
 };
 pub use scene::{
     restir_camera, restir_light_kind, restir_material, restir_punctual_light, restir_scene,

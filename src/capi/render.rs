@@ -12,6 +12,7 @@ use super::{boundary, c_str_arg, restir_context, restir_result, BusyGuard, CapiE
 use crate::film::{self, Image};
 use crate::integrators::{self, Budget, IntegratorSettings, PathSettings, RenderSettings};
 use crate::lights::LightSamplerKind;
+use crate::sampling::sampler::SamplerKind;
 use crate::scene::select_camera;
 
 /// Largest accepted image side in pixels (the command line's limit).
@@ -46,6 +47,17 @@ pub enum restir_light_sampler {
     RESTIR_LIGHT_SAMPLER_UNIFORM = 0,
     /// Lights chosen in proportion to their power.
     RESTIR_LIGHT_SAMPLER_POWER = 1,
+}
+
+/// Samplers of the pixels' uniform numbers (the `sampler` field). Stable values.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[allow(clippy::enum_variant_names)]
+pub enum restir_sampler {
+    /// Independent uniform numbers.
+    RESTIR_SAMPLER_INDEPENDENT = 0,
+    /// Owen-scrambled Sobol' points.
+    RESTIR_SAMPLER_SOBOL = 1,
 }
 
 /// Progress callback: called after every iteration with the fraction of the budget spent, in
@@ -86,7 +98,13 @@ pub struct restir_render_settings {
     /// first camera, or a camera framing the scene when it has none. Default NULL. Only read
     /// during the render call.
     pub camera: *const c_char,
+    /// A `restir_sampler` value. Default RESTIR_SAMPLER_SOBOL. (Appended in version 2: a
+    /// caller whose `struct_size` ends before it gets the default.)
+    pub sampler: u32,
 }
+
+/// `struct_size` of the first version of `restir_render_settings`, which ends after `camera`.
+const SETTINGS_V1_SIZE: usize = std::mem::offset_of!(restir_render_settings, sampler);
 
 impl restir_render_settings {
     /// The defaults: the command line's, from the same `Default` impls.
@@ -104,7 +122,15 @@ impl restir_render_settings {
             max_depth: path.max_depth,
             light_sampler: light_sampler_code(path.light_sampler) as u32,
             camera: std::ptr::null(),
+            sampler: sampler_code(SamplerKind::default()) as u32,
         }
+    }
+}
+
+pub(super) fn sampler_code(kind: SamplerKind) -> restir_sampler {
+    match kind {
+        SamplerKind::Independent => restir_sampler::RESTIR_SAMPLER_INDEPENDENT,
+        SamplerKind::Sobol => restir_sampler::RESTIR_SAMPLER_SOBOL,
     }
 }
 
@@ -148,6 +174,21 @@ unsafe fn read_settings(
     // SAFETY: non-null; the first field is always readable by the caller's contract.
     let struct_size = unsafe { settings.cast::<u32>().read_unaligned() } as usize;
     let ours = std::mem::size_of::<restir_render_settings>();
+    if struct_size == SETTINGS_V1_SIZE {
+        // A version-1 caller: its fields, and the defaults of the fields appended since.
+        let mut s = restir_render_settings::defaults();
+        // SAFETY: the caller's `struct_size` bytes are readable, `s` has more than that many
+        // writable bytes, and the two do not overlap; every field of version 1 lies within
+        // them and takes any bit pattern the caller's struct holds.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                settings.cast::<u8>(),
+                (&mut s as *mut restir_render_settings).cast::<u8>(),
+                struct_size,
+            )
+        };
+        return Ok(s);
+    }
     if struct_size < ours {
         return Err(CapiError::InvalidArgument(format!(
             "restir_render_settings.struct_size {struct_size} is smaller than {ours}; fill the \
@@ -211,6 +252,15 @@ pub(super) unsafe fn render_settings(
         v => {
             return Err(CapiError::InvalidArgument(format!(
                 "settings.light_sampler {v} is not a restir_light_sampler (0 uniform, 1 power)"
+            )))
+        }
+    };
+    let sampler = match s.sampler {
+        v if v == restir_sampler::RESTIR_SAMPLER_INDEPENDENT as u32 => SamplerKind::Independent,
+        v if v == restir_sampler::RESTIR_SAMPLER_SOBOL as u32 => SamplerKind::Sobol,
+        v => {
+            return Err(CapiError::InvalidArgument(format!(
+                "settings.sampler {v} is not a restir_sampler (0 independent, 1 sobol)"
             )))
         }
     };
@@ -281,6 +331,7 @@ pub(super) unsafe fn render_settings(
         camera,
         aovs: Default::default(),
         integrator,
+        sampler,
     })
 }
 

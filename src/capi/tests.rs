@@ -412,6 +412,12 @@ fn invalid_settings_are_rejected_before_rendering() {
             "light_sampler 9",
         ),
         (
+            "unknown sampler",
+            Box::new(|s| s.sampler = 5),
+            restir_result::RESTIR_INVALID_ARGUMENT,
+            "sampler 5",
+        ),
+        (
             "unknown camera",
             Box::new(|s| s.camera = c"nope".as_ptr()),
             restir_result::RESTIR_INVALID_ARGUMENT,
@@ -433,6 +439,32 @@ fn invalid_settings_are_rejected_before_rendering() {
             "{what}: buffer written on failure"
         );
     }
+}
+
+/// A caller of the first version (its `struct_size` ends after `camera`) renders, with the
+/// default sampler: the bytes after its struct are not read (here they hold an invalid
+/// sampler), and its image is the one of the full struct with the default sampler.
+#[test]
+fn settings_of_the_first_version_get_the_default_sampler() {
+    let ctx = Ctx::new();
+    let scene = build(&ctx, &Arrays::floor().desc()).unwrap();
+    let full = small_settings();
+    let mut buf_full = vec![-7f32; 8 * 6 * 4];
+    assert_eq!(
+        render_buffer(&ctx, &scene, &full, &mut buf_full),
+        restir_result::RESTIR_OK
+    );
+    let mut v1 = small_settings();
+    v1.struct_size = std::mem::offset_of!(restir_render_settings, sampler) as u32;
+    v1.sampler = 77;
+    let mut buf_v1 = vec![-7f32; 8 * 6 * 4];
+    let r = render_buffer(&ctx, &scene, &v1, &mut buf_v1);
+    assert_eq!(r, restir_result::RESTIR_OK, "{}", ctx.error());
+    assert_eq!(buf_v1, buf_full);
+    // A size between the versions is an error.
+    v1.struct_size += 4;
+    let r = render_buffer(&ctx, &scene, &v1, &mut buf_v1);
+    assert_eq!(r, restir_result::RESTIR_INVALID_ARGUMENT);
 }
 
 #[test]
@@ -796,6 +828,7 @@ fn default_settings_are_the_library_defaults() {
         Budget, IntegratorSettings, PathSettings, RestirDiSettings, DEFAULT_HEIGHT, DEFAULT_SPP,
         DEFAULT_WIDTH,
     };
+    use crate::sampling::sampler::SamplerKind;
     let ctx = Ctx::new();
     let scene = build(&ctx, &Arrays::floor().desc()).expect("a scene");
     let mut s = std::mem::MaybeUninit::<restir_render_settings>::uninit();
@@ -836,6 +869,7 @@ fn default_settings_are_the_library_defaults() {
         rs.integrator,
         IntegratorSettings::Restir(crate::integrators::RestirSettings::default())
     );
+    assert_eq!(rs.sampler, SamplerKind::default());
     // The header documents the same defaults.
     let header = include_str!("../../include/restir.h");
     let d = PathSettings::default();
@@ -844,6 +878,10 @@ fn default_settings_are_the_library_defaults() {
         format!("Image height in pixels, 1 to 16384. Default {DEFAULT_HEIGHT}."),
         format!("Samples (iterations) per pixel. Default {DEFAULT_SPP}."),
         format!("RESTIR_INTEGRATOR_RESTIR. Default {}.", d.max_depth),
+        format!(
+            "A `restir_sampler` value. Default {:?}.",
+            sampler_code(SamplerKind::default())
+        ),
     ] {
         assert!(
             header.contains(&expected),

@@ -18,6 +18,7 @@ use crate::integrators::iteration::View;
 use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
 use crate::integrators::PathSettings;
 use crate::lights::luminance;
+use crate::sampling::sampler::SamplerKind;
 use crate::scene::{Camera, Scene};
 use crate::world::World;
 
@@ -74,7 +75,8 @@ pub fn moved(camera: &Camera, scene: &Scene) -> Camera {
     c
 }
 
-/// Render settings of one run of the harness: SIZE², `spp` iterations, every thread.
+/// Render settings of one run of the harness: SIZE², `spp` iterations, every thread, the
+/// default sampler.
 pub fn settings_for(
     scene: &Scene,
     integrator: IntegratorSettings,
@@ -90,6 +92,7 @@ pub fn settings_for(
         camera: scene.cameras[0].clone(),
         aovs: AovSet::default(),
         integrator,
+        sampler: SamplerKind::default(),
     }
 }
 
@@ -149,8 +152,8 @@ pub struct Reference {
     pub layer: Layer,
 }
 
-/// The reference of `layer` by the path tracer with `path` settings, for a camera that moves
-/// along `cameras`, one per iteration in turn.
+/// The reference of `layer` by the path tracer with `path` settings and independent random
+/// numbers, for a camera that moves along `cameras`, one per iteration in turn.
 pub fn reference_along(
     scene: Scene,
     cameras: Vec<Camera>,
@@ -165,6 +168,9 @@ pub fn reference_along(
             let mut mean = vec![0.0; (SIZE * SIZE) as usize];
             for camera in &cameras {
                 let mut s = settings_for(&scene, pt.clone(), spp, 1000 + seed);
+                // The reference shares no code with the samplers under test: independent
+                // numbers, whatever the default.
+                s.sampler = SamplerKind::Independent;
                 s.camera = camera.clone();
                 s.aovs = layer.aovs();
                 let image = render(&world, &s, &mut |_| true).expect("render").image;
@@ -186,6 +192,7 @@ pub fn reference_along(
             height: SIZE,
             seed: 77,
             camera,
+            sampler: SamplerKind::default(),
         };
         for iteration in 0..64 {
             crate::integrators::gbuffer::build(&world, &view, iteration, &mut texels);

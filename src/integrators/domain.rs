@@ -79,6 +79,7 @@ pub(crate) fn test_domains(world: &World) -> Vec<Domain> {
         height: 24,
         seed: 5,
         camera: &camera,
+        sampler: Default::default(),
     };
     let mut texels = vec![GBufferTexel::default(); view.pixels()];
     crate::integrators::gbuffer::build(world, &view, 0, &mut texels);

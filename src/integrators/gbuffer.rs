@@ -1,5 +1,5 @@
 //! The G-buffer of the ReSTIR integrators (stage 1): one jittered primary ray per pixel
-//! ([`View::camera_ray`] with the pixel's [`View::pixel_rng`] stream, as the path tracer), its
+//! ([`View::camera_ray`] with the pixel's [`View::pixel_sampler`], as the path tracer), its
 //! first hit, the emission seen directly by the camera (added as the path tracer does at depth
 //! 0) and the first-hit AOVs; and the similarity test the reuse passes apply to two texels.
 
@@ -51,8 +51,8 @@ pub(crate) fn build(
             let y = y as u32;
             for (x, t) in row.iter_mut().enumerate() {
                 let x = x as u32;
-                let mut rng = view.pixel_rng(x, y, iteration);
-                let ray = view.camera_ray(x, y, &mut rng);
+                let mut sampler = view.pixel_sampler(x, y, iteration);
+                let ray = view.camera_ray(x, y, &mut sampler);
                 *t = GBufferTexel::default();
                 let Some(hit) = world.intersect(&ray) else {
                     continue;

@@ -1,15 +1,15 @@
 //! What every integrator shares, below the render loop: the [`Iterate`] trait (one iteration
 //! over the whole film), the [`View`] it renders, camera rays and per-pixel random streams.
 //!
-//! Determinism: every pixel's random numbers come from `Rng::for_key(seed, [pixel, iteration,
-//! ...])`, so an image depends on the seed and the number of iterations, never on the thread
-//! count or the order in which pixels are visited.
+//! Determinism: every pixel's random numbers come from a sampler keyed by the seed, the pixel,
+//! the purpose and the iteration ([`SamplerKind::sampler`]), so an image depends on the seed and
+//! the number of iterations, never on the thread count or the order in which pixels are visited.
 
 use glam::Vec2;
 
 use crate::embree::Ray;
 use crate::film::Film;
-use crate::sampling::Rng;
+use crate::sampling::sampler::{PixelSampler, Sampler, SamplerKind};
 use crate::scene::Camera;
 
 /// What one iteration renders: the image size, the seed of its random numbers and the camera.
@@ -23,7 +23,12 @@ pub struct View<'a> {
     pub seed: u64,
     /// The camera.
     pub camera: &'a Camera,
+    /// Where the pixels' uniform numbers come from.
+    pub sampler: SamplerKind,
 }
+
+/// The dimension of the camera ray's jitter, the first of a pixel's sample.
+pub(crate) const CAMERA_DIMENSION: u32 = 0;
 
 impl View<'_> {
     /// Number of pixels.
@@ -31,16 +36,24 @@ impl View<'_> {
         self.width as usize * self.height as usize
     }
 
-    /// The random stream of pixel (x, y) in `iteration` (stream 0 of that pixel: the camera
-    /// ray's jitter comes first, so the path tracer and ReSTIR see the same primary hits).
-    pub fn pixel_rng(&self, x: u32, y: u32, iteration: u32) -> Rng {
+    /// The sampler of pixel (x, y)'s camera path in `iteration` (the camera ray's jitter comes
+    /// first, so the path tracer and ReSTIR see the same primary hits).
+    pub fn pixel_sampler(&self, x: u32, y: u32, iteration: u32) -> PixelSampler {
         let pixel = y as u64 * self.width as u64 + x as u64;
-        Rng::for_key(self.seed, &[pixel, iteration as u64])
+        self.sampler.sampler(self.seed, pixel, None, iteration)
     }
 
-    /// The camera ray through a jittered position in pixel (x, y), the jitter drawn from `rng`.
-    pub fn camera_ray(&self, x: u32, y: u32, rng: &mut Rng) -> Ray {
-        let film = Vec2::new(x as f32, y as f32) + rng.next_vec2();
+    /// The sampler of stage `stage` at pixel index `pixel` in `iteration`.
+    pub fn stage_sampler(&self, pixel: usize, stage: u64, iteration: u32) -> PixelSampler {
+        self.sampler
+            .sampler(self.seed, pixel as u64, Some(stage), iteration)
+    }
+
+    /// The camera ray through a jittered position in pixel (x, y), the jitter drawn from
+    /// `sampler` (in [`CAMERA_DIMENSION`]).
+    pub fn camera_ray(&self, x: u32, y: u32, sampler: &mut impl Sampler) -> Ray {
+        sampler.start_dimension(CAMERA_DIMENSION);
+        let film = Vec2::new(x as f32, y as f32) + sampler.next_vec2();
         let (origin, dir) = self.camera.generate_ray(film, self.width, self.height);
         Ray::new(origin, dir, f32::INFINITY)
     }

@@ -8,13 +8,13 @@ use glam::Vec3;
 
 use rayon::prelude::*;
 
-use super::iteration::{Iterate, View};
+use super::iteration::{Iterate, View, CAMERA_DIMENSION};
 use crate::embree::{Hit, Ray};
 use crate::film::{Film, FilmSample};
-use crate::lights::{LightSampler, LightSamplerKind, SelectionU};
+use crate::lights::{LightSampler, LightSamplerKind};
 use crate::materials::Bsdf;
+use crate::sampling::sampler::Sampler;
 use crate::sampling::warp::power_heuristic;
-use crate::sampling::Rng;
 use crate::world::World;
 
 /// Settings of the path tracer; the defaults are those of the [`Default`] impl.
@@ -36,6 +36,29 @@ impl Default for PathSettings {
             rr_start: 3,
         }
     }
+}
+
+/// Dimensions of the sample drawn at each path vertex (docs/restir.md §12), from the vertex's
+/// first ([`vertex_dimension`]): the light choice, the point on the light, the BSDF lobe, the
+/// BSDF direction and Russian roulette, one dimension each.
+pub(crate) mod vertex_dims {
+    /// The light choice of next-event estimation; the point on the light follows it.
+    pub const LIGHT_CHOICE: u32 = 0;
+    /// The BSDF lobe.
+    pub const BSDF_LOBE: u32 = 2;
+    /// The BSDF direction, drawn right after the lobe.
+    pub const BSDF_DIRECTION: u32 = 3;
+    /// Russian roulette.
+    pub const ROULETTE: u32 = 4;
+    /// Dimensions per vertex.
+    pub const COUNT: u32 = 5;
+}
+
+/// The first dimension of the draws at path vertex `depth` (1 = the camera ray's hit), after
+/// the camera's: bounce 2's BSDF sample always takes the same dimensions.
+pub(crate) fn vertex_dimension(depth: u32) -> u32 {
+    debug_assert!(depth >= 1);
+    CAMERA_DIMENSION + 1 + (depth - 1) * vertex_dims::COUNT
 }
 
 /// A path tracer over one [`World`].
@@ -76,7 +99,7 @@ impl<'w> PathTracer<'w> {
     }
 
     /// The radiance arriving along `ray` (a camera ray), estimated with one path.
-    pub fn li(&self, camera_ray: Ray, rng: &mut Rng) -> PathResult {
+    pub fn li(&self, camera_ray: Ray, rng: &mut impl Sampler) -> PathResult {
         let mut sample = FilmSample::new(Vec3::ZERO);
         let traced = self.trace(PathState::camera(camera_ray), rng, Some(&mut sample));
         sample.radiance = traced.radiance;
@@ -95,7 +118,7 @@ impl<'w> PathTracer<'w> {
     pub(crate) fn trace(
         &self,
         state: PathState,
-        rng: &mut Rng,
+        rng: &mut impl Sampler,
         mut first_hit: Option<&mut FilmSample>,
     ) -> Traced {
         let world = self.world;
@@ -158,7 +181,9 @@ impl<'w> PathTracer<'w> {
             let bsdf = Bsdf::new(&params, ns);
 
             // Next-event estimation.
-            if let Some(chosen) = self.sampler.sample(SelectionU::from_rng(rng)) {
+            let first_dimension = vertex_dimension(depth);
+            rng.start_dimension(first_dimension + vertex_dims::LIGHT_CHOICE);
+            if let Some(chosen) = self.sampler.sample(rng.next_selection()) {
                 let u = rng.next_vec2();
                 if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
                     let wi = ls.wi;
@@ -185,6 +210,7 @@ impl<'w> PathTracer<'w> {
             }
 
             // Continue the path by BSDF sampling.
+            rng.start_dimension(first_dimension + vertex_dims::BSDF_LOBE);
             let u_lobe = rng.next_f32();
             let u = rng.next_vec2();
             let Some(bs) = bsdf.sample(wo, u_lobe, u) else {
@@ -204,6 +230,7 @@ impl<'w> PathTracer<'w> {
             // Russian roulette on the throughput.
             if depth >= self.settings.rr_start {
                 let q = (1.0 - beta.max_element()).max(0.05);
+                rng.start_dimension(first_dimension + vertex_dims::ROULETTE);
                 if rng.next_f32() < q {
                     break;
                 }
@@ -271,7 +298,7 @@ impl Traced {
 }
 
 impl Iterate for PathTracer<'_> {
-    /// One sample per pixel: each row is one task, each pixel its own random stream.
+    /// One sample per pixel: each row is one task, each pixel its own sampler.
     fn iterate(&mut self, view: &View<'_>, iteration: u32, film: &mut Film) -> u64 {
         let tracer: &PathTracer = self;
         film.rows_mut()
@@ -279,7 +306,7 @@ impl Iterate for PathTracer<'_> {
                 let y = row.y();
                 let mut row_rays = 0;
                 for x in 0..row.width() {
-                    let mut rng = view.pixel_rng(x, y, iteration);
+                    let mut rng = view.pixel_sampler(x, y, iteration);
                     let ray = view.camera_ray(x, y, &mut rng);
                     let r = tracer.li(ray, &mut rng);
                     row_rays += r.rays;
@@ -295,6 +322,7 @@ impl Iterate for PathTracer<'_> {
 pub(crate) mod tests {
     use super::*;
     use crate::materials::Material;
+    use crate::sampling::Rng;
     use crate::scene::{Instance, Mesh, Scene};
     use glam::{Affine3A, Vec4};
 
@@ -398,6 +426,99 @@ pub(crate) mod tests {
             assert!(
                 z.abs() < 4.0,
                 "{kind:?}: expected ρ·Le·F = {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
+            );
+        }
+    }
+
+    /// The path tracer with Owen-scrambled Sobol' points converges to the one with independent
+    /// numbers (the harness's reference): GI at max depth 3 with Russian roulette from bounce
+    /// 2, lit by point, spot and directional lights, and by an emissive quad, RUNS runs of different seeds (different
+    /// scrambles, so independent runs), z-tests over the frame and its quadrants at |z| <
+    /// Z_LIMIT with the precision that exposes a 1% bias. Negative control: the same runs with
+    /// a 1% bias fail.
+    #[test]
+    fn sobol_path_tracer_converges_to_the_independent_one() {
+        use crate::integrators::convergence::{
+            compare_runs, reference_along, settings_for, Layer, MAX_REL_SE,
+        };
+        use crate::integrators::render::{render, IntegratorSettings};
+        use crate::sampling::sampler::SamplerKind;
+        use rayon::prelude::*;
+        const RUNS: u64 = 96;
+        let path = PathSettings {
+            max_depth: 3,
+            rr_start: 2,
+            ..PathSettings::default()
+        };
+        let scenes = [
+            ("punctual lights", crate::scene::generate::punctual_lights()),
+            ("Cornell box", crate::scene::generate::cornell_box()),
+        ];
+        for (name, scene) in scenes {
+            let camera = scene.cameras[0].clone();
+            let r = reference_along(
+                scene.clone(),
+                vec![camera],
+                512,
+                path.clone(),
+                Layer::Radiance,
+            );
+            let runs: Vec<Vec<f64>> = (0..RUNS)
+                .into_par_iter()
+                .map(|seed| {
+                    let integrator = IntegratorSettings::Path(path.clone());
+                    let mut s = settings_for(&scene, integrator, 64, seed);
+                    s.sampler = SamplerKind::Sobol;
+                    let image = render(&r.world, &s, &mut |_| true).expect("render").image;
+                    Layer::Radiance.luminance(&image)
+                })
+                .collect();
+            let (worst, rel, failures) = compare_runs(&r, &runs, true, MAX_REL_SE);
+            assert!(
+                failures.is_empty(),
+                "{name}: the Sobol' path tracer differs from the independent one (worst |z| \
+                 {worst:.2}, frame {:+.3}%):\n{}",
+                100.0 * rel,
+                failures.join("\n")
+            );
+            let biased: Vec<Vec<f64>> = runs
+                .iter()
+                .map(|run| run.iter().map(|v| v * 1.01).collect())
+                .collect();
+            let (_, _, failures) = compare_runs(&r, &biased, true, MAX_REL_SE);
+            assert!(
+                !failures.is_empty(),
+                "{name}: a 1% bias passed the comparison"
+            );
+        }
+    }
+
+    /// Images with the same seed are bit-identical for one and two threads, with either
+    /// sampler.
+    #[test]
+    fn image_is_identical_for_one_and_two_threads() {
+        use crate::integrators::convergence::settings_for;
+        use crate::integrators::render::{render, IntegratorSettings};
+        use crate::sampling::sampler::SamplerKind;
+        let scene = crate::scene::generate::cornell_box();
+        let world = World::new(scene.clone()).expect("world");
+        for kind in SamplerKind::ALL {
+            let image = |threads: usize| {
+                let integrator = IntegratorSettings::Path(PathSettings::default());
+                let mut s = settings_for(&scene, integrator, 3, 9);
+                s.threads = threads;
+                s.sampler = kind;
+                let image = render(&world, &s, &mut |_| true).expect("render").image;
+                let rgb = image.rgb().expect("rgb");
+                rgb.iter()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<u32>>()
+            };
+            assert_eq!(
+                image(1),
+                image(2),
+                "{kind}: images differ between 1 and 2 threads"
             );
         }
     }

@@ -2,7 +2,7 @@
 //! the budget (samples per pixel or seconds) is spent, on a rayon pool of the requested size.
 //!
 //! Determinism: every pixel's random numbers are keyed by the seed, the pixel and the iteration
-//! ([`View::pixel_rng`]) and each pixel is accumulated by one task in iteration order, so an
+//! ([`View::pixel_sampler`]) and each pixel is accumulated by one task in iteration order, so an
 //! image depends on the seed and the number of iterations, never on the thread count.
 
 use std::time::Instant;
@@ -14,6 +14,7 @@ use super::restir::{Restir, RestirError};
 use super::restir_di::{RestirDiSettings, RestirDiStats};
 use super::restir_gi::{RestirGiSettings, RestirGiStats};
 use crate::film::{AovSet, Film, FilmError, Image};
+use crate::sampling::sampler::SamplerKind;
 use crate::scene::Camera;
 use crate::world::World;
 
@@ -80,6 +81,8 @@ pub struct RenderSettings {
     pub aovs: AovSet,
     /// The integrator.
     pub integrator: IntegratorSettings,
+    /// Where the pixels' uniform numbers come from.
+    pub sampler: SamplerKind,
 }
 
 impl RenderSettings {
@@ -90,6 +93,7 @@ impl RenderSettings {
             height: self.height,
             seed: self.seed,
             camera: &self.camera,
+            sampler: self.sampler,
         }
     }
 }
@@ -298,6 +302,7 @@ mod tests {
             camera: world.scene.cameras[0].clone(),
             aovs,
             integrator,
+            sampler: SamplerKind::default(),
         }
     }
 

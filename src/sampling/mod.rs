@@ -6,6 +6,8 @@ pub mod alias;
 pub(crate) mod chi2;
 pub mod reservoir;
 pub mod rng;
+pub mod sampler;
+pub mod sobol;
 pub mod warp;
 
 pub use rng::Rng;

@@ -21,9 +21,9 @@ use rayon::prelude::*;
 
 use crate::embree::Ray;
 use crate::integrators::iteration::View;
-use crate::lights::{LightPoint, LightSampler, SelectionU};
+use crate::lights::{LightPoint, LightSampler};
 use crate::materials::Bsdf;
-use crate::sampling::Rng;
+use crate::sampling::sampler::Sampler;
 use crate::world::{offset_origin, World};
 
 use super::light_tiles::{choose_run_start, presample, run_entry, LightTiles, PresampledLight};
@@ -62,8 +62,9 @@ pub(crate) fn pass(
                 let Some(domain) = &domains[pixel] else {
                     continue;
                 };
-                let keys = [pixel as u64, iteration as u64, STAGE_CANDIDATES];
-                let mut rng = Rng::for_key(view.seed, &keys);
+                let mut rng = view.stage_sampler(pixel, STAGE_CANDIDATES, iteration);
+                let dims = CandidateDims::new(settings.bsdf_candidates);
+                rng.start_dimension(dims.tile());
                 let tile = tiles.map(|t| t.choose_tile(&mut rng));
                 let (r, rays) = initial_reservoir(
                     world,
@@ -82,6 +83,40 @@ pub(crate) fn pass(
         .sum()
 }
 
+/// The dimensions of a pixel's candidate sample (docs/restir.md §12): the BSDF candidates
+/// first (lobe, direction, reservoir coin; the draws stratification helps most), then the
+/// light tile and the run start in it, then the light candidates (light choice, point on the
+/// light, reservoir coin). With more than a few candidates the last ones lie beyond the
+/// low-discrepancy dimensions and get independent numbers.
+#[derive(Clone, Copy, Debug)]
+struct CandidateDims {
+    bsdf_candidates: u32,
+}
+
+impl CandidateDims {
+    /// Dimensions per candidate.
+    const PER_CANDIDATE: u32 = 3;
+
+    fn new(bsdf_candidates: u32) -> Self {
+        CandidateDims { bsdf_candidates }
+    }
+
+    /// The first dimension of BSDF candidate `j`.
+    fn bsdf(self, j: u32) -> u32 {
+        j * Self::PER_CANDIDATE
+    }
+
+    /// The tile choice; the run start follows it.
+    fn tile(self) -> u32 {
+        self.bsdf(self.bsdf_candidates)
+    }
+
+    /// The first dimension of light candidate `i`.
+    fn light(self, i: u32) -> u32 {
+        self.tile() + 2 + i * Self::PER_CANDIDATE
+    }
+}
+
 /// The initial reservoir of one domain; returns it and the rays traced (BSDF candidates).
 /// Light candidates are uniform picks from `tile` when given (see [`super::light_tiles`]),
 /// otherwise direct draws from `sampler`: both have the density `pmf · pdf_area`.
@@ -92,8 +127,9 @@ pub(crate) fn initial_reservoir(
     domain: &Domain,
     light_candidates: u32,
     bsdf_candidates: u32,
-    rng: &mut Rng,
+    rng: &mut impl Sampler,
 ) -> (DiReservoir, u64) {
+    let dims = CandidateDims::new(bsdf_candidates);
     let lights = &world.lights;
     let m_l = light_candidates as f32;
     let m_b = bsdf_candidates as f32;
@@ -101,15 +137,18 @@ pub(crate) fn initial_reservoir(
     let r = &mut out.reservoir;
     let mut target_y = 0.0f32;
     let mut rays = 0u64;
+    rng.start_dimension(dims.tile() + 1);
     let run = tile.map(|t| (t, choose_run_start(t, rng)));
     for i in 0..light_candidates {
+        rng.start_dimension(dims.light(i));
         let entry = match run {
             Some((tile, start)) => *run_entry(tile, start, i as usize),
             None => {
-                let u_light = SelectionU::from_rng(rng);
+                let u_light = rng.next_selection();
                 presample(world, sampler, u_light, rng.next_vec2())
             }
         };
+        rng.start_dimension(dims.light(i) + 2);
         let u_select = rng.next_f32();
         let Some(point) = entry.point else {
             r.m += 1.0;
@@ -142,7 +181,8 @@ pub(crate) fn initial_reservoir(
     }
     if bsdf_candidates > 0 {
         let bsdf = &domain.bsdf;
-        for _ in 0..bsdf_candidates {
+        for j in 0..bsdf_candidates {
+            rng.start_dimension(dims.bsdf(j));
             let u_lobe = rng.next_f32();
             let u = rng.next_vec2();
             let u_select = rng.next_f32();

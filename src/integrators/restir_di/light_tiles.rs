@@ -25,6 +25,7 @@
 use rayon::prelude::*;
 
 use crate::lights::{LightPoint, LightSampler, SelectionU, TriangleEmission};
+use crate::sampling::sampler::Sampler;
 use crate::sampling::Rng;
 use crate::world::World;
 
@@ -109,7 +110,7 @@ impl LightTiles {
     }
 
     /// A uniformly chosen tile, from one random number.
-    pub fn choose_tile(&self, rng: &mut Rng) -> &[PresampledLight] {
+    pub fn choose_tile(&self, rng: &mut impl Sampler) -> &[PresampledLight] {
         self.tile(uniform_below(rng.next_u64(), self.len()))
     }
 }
@@ -119,7 +120,7 @@ impl LightTiles {
 /// independent draws, so a run of candidates is as good as independent picks (better: no
 /// repeats until the run wraps around the tile) while reading memory sequentially.
 #[inline]
-pub(crate) fn choose_run_start(tile: &[PresampledLight], rng: &mut Rng) -> usize {
+pub(crate) fn choose_run_start(tile: &[PresampledLight], rng: &mut impl Sampler) -> usize {
     uniform_below(rng.next_u64(), tile.len())
 }
 

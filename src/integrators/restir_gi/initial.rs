@@ -13,12 +13,12 @@ use rayon::prelude::*;
 use crate::embree::Ray;
 use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::iteration::View;
-use crate::integrators::path::{PathState, PathTracer};
-use crate::lights::{LightSampler, SelectionU};
+use crate::integrators::path::{vertex_dimension, vertex_dims, PathState, PathTracer};
+use crate::lights::LightSampler;
+use crate::sampling::sampler::Sampler;
 use crate::sampling::warp::{
     pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
 };
-use crate::sampling::Rng;
 use crate::world::{offset_origin, World};
 
 use super::sample::{reconnectable, Continuation, GiSample, Outgoing};
@@ -46,8 +46,7 @@ pub(crate) fn pass(
                 let Some(domain) = &domains[pixel] else {
                     continue;
                 };
-                let keys = [pixel as u64, iteration as u64, STAGE_INITIAL];
-                let mut rng = Rng::for_key(view.seed, &keys);
+                let mut rng = view.stage_sampler(pixel, STAGE_INITIAL, iteration);
                 let (r, n) = initial_reservoir(world, tracer, domain, &mut rng);
                 *out = r;
                 rays += n;
@@ -62,7 +61,7 @@ pub(crate) fn initial_reservoir(
     world: &World,
     tracer: &PathTracer<'_>,
     domain: &Domain,
-    rng: &mut Rng,
+    rng: &mut impl Sampler,
 ) -> (GiReservoir, u64) {
     let mut r = GiReservoir::default();
     r.reservoir.m = 1.0;
@@ -90,9 +89,12 @@ fn sample_point(
     world: &World,
     tracer: &PathTracer<'_>,
     domain: &Domain,
-    rng: &mut Rng,
+    rng: &mut impl Sampler,
 ) -> (Option<(GiSample, f32)>, u64) {
     let scene = &world.scene;
+    // Dimensions as the path tracer's: ω is the BSDF sample of vertex 1 (the primary hit),
+    // and x_s is vertex 2.
+    rng.start_dimension(vertex_dimension(1) + vertex_dims::BSDF_LOBE);
     let u_lobe = rng.next_f32();
     let u = rng.next_vec2();
     let Some(bs) = domain.bsdf.sample(domain.wo, u_lobe, u) else {
@@ -149,7 +151,8 @@ fn sample_point(
     // may depend on the direction toward the primary hit (not even whether the BSDF at x_s
     // reflects the light toward it), or the shift would not be exact.
     let sampler: &dyn LightSampler = tracer.light_sampler();
-    if let Some(chosen) = sampler.sample(SelectionU::from_rng(rng)) {
+    rng.start_dimension(vertex_dimension(2) + vertex_dims::LIGHT_CHOICE);
+    if let Some(chosen) = sampler.sample(rng.next_selection()) {
         let u = rng.next_vec2();
         if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
             let cos = ls.wi.dot(ns);
@@ -174,6 +177,7 @@ fn sample_point(
     // The path continued in a cosine-sampled direction. Its throughput starts at 1 at x_s (and
     // Russian roulette with it): one that held the BSDF at x_s would depend on the direction
     // toward the primary hit and break the exactness of the shift.
+    rng.start_dimension(vertex_dimension(2) + vertex_dims::BSDF_DIRECTION);
     let local = sample_cosine_hemisphere(rng.next_vec2());
     let wi = Frame::from_normal(ns).to_world(local).normalize();
     let q = pdf_cosine_hemisphere(local.z);
