@@ -14,8 +14,6 @@ use super::rng::{fraction_to_f32, mix64};
 /// Direction numbers of the second Sobol' dimension (primitive polynomial `x + 1`, all initial
 /// numbers 1): `v_0 = 1/2` and `v_k = v_{k−1} ⊕ v_{k−1}/2`, so that the generator matrix is
 /// Pascal's triangle mod 2. Built here, not copied from a table.
-const SECOND_DIMENSION: [u32; 32] = second_dimension();
-
 const fn second_dimension() -> [u32; 32] {
     let mut v = [0u32; 32];
     v[0] = 1 << 31;
@@ -27,17 +25,41 @@ const fn second_dimension() -> [u32; 32] {
     v
 }
 
+/// The second dimension's generator matrix applied byte by byte: entry `[k][b]` is the XOR of
+/// the direction numbers `v_{8k+i}` of the bits `i` set in `b`, so a point is four lookups.
+static SECOND_DIMENSION_BYTES: [[u32; 256]; 4] = second_dimension_bytes();
+
+const fn second_dimension_bytes() -> [[u32; 256]; 4] {
+    let v = second_dimension();
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut x = 0u32;
+            let mut i = 0;
+            while i < 8 {
+                if b & (1 << i) != 0 {
+                    x ^= v[8 * k + i];
+                }
+                i += 1;
+            }
+            t[k][b] = x;
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+}
+
 /// Point `index` of the first two Sobol' dimensions, a (0, 2)-sequence in base 2: the first
 /// is the van der Corput sequence (the bits of `index` mirrored), the second the XOR of the
 /// direction numbers of the bits set in `index`.
 #[inline]
 pub fn sobol_2d(index: u32) -> (u32, u32) {
-    let mut y = 0u32;
-    let mut bits = index;
-    while bits != 0 {
-        y ^= SECOND_DIMENSION[bits.trailing_zeros() as usize];
-        bits &= bits - 1;
-    }
+    let t = &SECOND_DIMENSION_BYTES;
+    let b = index.to_le_bytes();
+    let y = t[0][b[0] as usize] ^ t[1][b[1] as usize] ^ t[2][b[2] as usize] ^ t[3][b[3] as usize];
     (index.reverse_bits(), y)
 }
 
@@ -121,19 +143,25 @@ impl SobolSampler {
         self.dimension = dimension;
     }
 
+    /// The hash of dimension `d` of this pixel and purpose.
+    #[inline]
+    fn dimension_hash(&self, d: u32) -> u64 {
+        mix64(self.key ^ u64::from(d).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+    }
+
     /// The hash of this sample's current dimension, advancing it.
     #[inline]
     fn next_dimension_hash(&mut self) -> (u32, u64) {
         let d = self.dimension;
         self.dimension += 1;
-        (d, mix64(self.key ^ mix64(u64::from(d))))
+        (d, self.dimension_hash(d))
     }
 
     /// Independent uniform bits for dimension hash `h`, `salt` telling apart the words of one
     /// dimension.
     #[inline]
     fn independent(&self, h: u64, salt: u64) -> u64 {
-        mix64(h ^ mix64(u64::from(self.index) ^ (salt << 32)))
+        mix64(h ^ (u64::from(self.index) << 8 | salt).wrapping_mul(0xD1B5_4A32_D192_ED03))
     }
 
     /// The scrambled point of the current dimension, as fixed-point words.
@@ -144,13 +172,14 @@ impl SobolSampler {
             let bits = self.independent(h, 1);
             return ((bits >> 32) as u32, bits as u32);
         }
-        let scramble = mix64(h);
+        // Three seeds from one hash: the shuffle's and the first coordinate's are its halves,
+        // the second coordinate's its product with an odd constant, high half.
+        let y_seed = ((h ^ (h >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9) >> 32) as u32;
         let j = shuffled_index(self.index, h as u32);
-        let (x, y) = sobol_2d(j);
-        (
-            owen_scramble(x, (h >> 32) as u32),
-            owen_scramble(y, scramble as u32),
-        )
+        let (_, y) = sobol_2d(j);
+        // The first coordinate is j mirrored, so its scramble is the hash of j, mirrored.
+        let x = nested_hash(j, (h >> 32) as u32).reverse_bits();
+        (x, owen_scramble(y, y_seed))
     }
 
     /// The scrambled first coordinate of the current dimension (a stratified 1D sample).
@@ -161,7 +190,7 @@ impl SobolSampler {
             return (self.independent(h, 1) >> 32) as u32;
         }
         let j = shuffled_index(self.index, h as u32);
-        owen_scramble(j.reverse_bits(), (h >> 32) as u32)
+        nested_hash(j, (h >> 32) as u32).reverse_bits()
     }
 
     /// A uniform float in [0, 1) from the current dimension.
@@ -182,7 +211,7 @@ impl SobolSampler {
     /// any count and uniform in distribution.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
-        let h = mix64(self.key ^ mix64(u64::from(self.dimension)));
+        let h = self.dimension_hash(self.dimension);
         let low = self.independent(h, 2) as u32;
         (u64::from(self.next_word()) << 32) | u64::from(low)
     }
@@ -191,7 +220,7 @@ impl SobolSampler {
     /// [`Self::next_u64`] and an independent coin of full `f32` precision.
     #[inline]
     pub fn next_selection(&mut self) -> SelectionU {
-        let h = mix64(self.key ^ mix64(u64::from(self.dimension)));
+        let h = self.dimension_hash(self.dimension);
         let coin = fraction_to_f32(self.independent(h, 3));
         SelectionU::new(self.next_u64(), coin)
     }
