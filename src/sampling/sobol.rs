@@ -25,8 +25,9 @@ const fn second_dimension() -> [u32; 32] {
     v
 }
 
-/// The second dimension's generator matrix applied byte by byte: entry `[k][b]` is the XOR of
-/// the direction numbers `v_{8k+i}` of the bits `i` set in `b`, so a point is four lookups.
+/// The second dimension's generator matrix applied byte by byte, its output mirrored (as the
+/// nested scramble takes it): entry `[k][b]` is the XOR of the mirrored direction numbers
+/// `v_{8k+i}` of the bits `i` set in `b`, so a point is four lookups.
 static SECOND_DIMENSION_BYTES: [[u32; 256]; 4] = second_dimension_bytes();
 
 const fn second_dimension_bytes() -> [[u32; 256]; 4] {
@@ -40,7 +41,7 @@ const fn second_dimension_bytes() -> [[u32; 256]; 4] {
             let mut i = 0;
             while i < 8 {
                 if b & (1 << i) != 0 {
-                    x ^= v[8 * k + i];
+                    x ^= v[8 * k + i].reverse_bits();
                 }
                 i += 1;
             }
@@ -57,10 +58,15 @@ const fn second_dimension_bytes() -> [[u32; 256]; 4] {
 /// direction numbers of the bits set in `index`.
 #[inline]
 pub fn sobol_2d(index: u32) -> (u32, u32) {
+    (index.reverse_bits(), second_mirrored(index).reverse_bits())
+}
+
+/// The second coordinate of Sobol' point `index`, mirrored.
+#[inline]
+fn second_mirrored(index: u32) -> u32 {
     let t = &SECOND_DIMENSION_BYTES;
     let b = index.to_le_bytes();
-    let y = t[0][b[0] as usize] ^ t[1][b[1] as usize] ^ t[2][b[2] as usize] ^ t[3][b[3] as usize];
-    (index.reverse_bits(), y)
+    t[0][b[0] as usize] ^ t[1][b[1] as usize] ^ t[2][b[2] as usize] ^ t[3][b[3] as usize]
 }
 
 /// A seeded bijection of 32-bit words in which bit `k` of the result depends only on bits
@@ -89,13 +95,13 @@ pub fn owen_scramble(v: u32, seed: u32) -> u32 {
     nested_hash(v.reverse_bits(), seed).reverse_bits()
 }
 
-/// The Sobol' index of sample `index` in a dimension shuffled by `seed`: the nested scramble
-/// seen from the other end, so that the high bits of the result depend only on the high bits
+/// The Sobol' index of sample `index` (given mirrored) in a dimension shuffled by `seed`: the
+/// nested scramble seen from the other end, so that the high bits of the result depend only on the high bits
 /// of `index`. Aligned blocks of `2^k` consecutive samples (the first `2^k` among them) map to
 /// aligned blocks of `2^k` Sobol' points, which are (0, k, 2)-nets.
 #[inline]
-pub fn shuffled_index(index: u32, seed: u32) -> u32 {
-    owen_scramble(index, seed)
+fn shuffled_mirrored_index(index_mirrored: u32, seed: u32) -> u32 {
+    nested_hash(index_mirrored, seed).reverse_bits()
 }
 
 /// The top 24 bits of a fixed-point coordinate as an `f32` in [0, 1) (as
@@ -120,6 +126,8 @@ pub const LD_DIMENSIONS: u32 = 64;
 pub struct SobolSampler {
     key: u64,
     index: u32,
+    /// `index` mirrored, as the index shuffle takes it.
+    index_mirrored: u32,
     dimension: u32,
 }
 
@@ -133,6 +141,7 @@ impl SobolSampler {
         SobolSampler {
             key,
             index,
+            index_mirrored: index.reverse_bits(),
             dimension: 0,
         }
     }
@@ -175,11 +184,12 @@ impl SobolSampler {
         // Three seeds from one hash: the shuffle's and the first coordinate's are its halves,
         // the second coordinate's its product with an odd constant, high half.
         let y_seed = ((h ^ (h >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9) >> 32) as u32;
-        let j = shuffled_index(self.index, h as u32);
-        let (_, y) = sobol_2d(j);
-        // The first coordinate is j mirrored, so its scramble is the hash of j, mirrored.
+        let j = shuffled_mirrored_index(self.index_mirrored, h as u32);
+        // The scrambles work on mirrored coordinates: the first coordinate mirrored is j, the
+        // second comes mirrored from its table.
         let x = nested_hash(j, (h >> 32) as u32).reverse_bits();
-        (x, owen_scramble(y, y_seed))
+        let y = nested_hash(second_mirrored(j), y_seed).reverse_bits();
+        (x, y)
     }
 
     /// The scrambled first coordinate of the current dimension (a stratified 1D sample).
@@ -189,7 +199,7 @@ impl SobolSampler {
         if d >= LD_DIMENSIONS {
             return (self.independent(h, 1) >> 32) as u32;
         }
-        let j = shuffled_index(self.index, h as u32);
+        let j = shuffled_mirrored_index(self.index_mirrored, h as u32);
         nested_hash(j, (h >> 32) as u32).reverse_bits()
     }
 
@@ -265,10 +275,9 @@ mod tests {
             let block: Vec<_> = (5 * n..6 * n).map(sobol_2d).collect();
             assert_net(&block, k, "unscrambled, block 5");
             for seed in 0..8u64 {
-                let mut s = SobolSampler::for_key(seed, &[k as u64], 0);
                 let points: Vec<_> = (0..n)
                     .map(|i| {
-                        s.index = i;
+                        let mut s = SobolSampler::for_key(seed, &[k as u64], i);
                         s.start_dimension(3);
                         s.next_point()
                     })
@@ -277,10 +286,9 @@ mod tests {
             }
         }
         // The 1D draws of the first 2^k samples are stratified: one in each 2^-k interval.
-        let mut s = SobolSampler::for_key(4, &[], 0);
         let mut seen = [false; 256];
         for i in 0..256 {
-            s.index = i;
+            let mut s = SobolSampler::for_key(4, &[], i);
             s.start_dimension(7);
             let cell = (s.next_word() >> 24) as usize;
             assert!(!seen[cell], "1D: two samples in interval {cell} of 256");
@@ -323,7 +331,7 @@ mod tests {
         // distinct values (a badly seeded scramble) are visibly not uniform.
         let p_bad = scrambled_points_chi2(|seed, id| {
             let (index, dimension) = (id % 1000, id / 1000);
-            let j = shuffled_index(index, dimension);
+            let j = shuffled_mirrored_index(index.reverse_bits(), dimension);
             let (x, y) = sobol_2d(j);
             let weak = (seed & 7) * 0x1111_1111;
             (owen_scramble(x, weak), owen_scramble(y, weak ^ 1))
