@@ -86,8 +86,11 @@ impl Sampler for SobolSampler {
 pub enum SamplerKind {
     /// Independent uniform numbers (PCG32 streams).
     Independent,
-    /// Owen-scrambled Sobol' points. The default: at equal time it lowers the path tracer's
-    /// error on every scene measured (README, "Samplers"), and ReSTIR's a little.
+    /// Owen-scrambled Sobol' points. The default: per sample it lowered the error of every
+    /// integrator on every scene measured (1.1x to 3.7x in relMSE), and at equal time the
+    /// path tracer's by 1.5x (max depth 8) and 3.2x (max depth 1) on a GI scene with point,
+    /// spot, sun and emissive lights, its extra cost per sample being 13-17% (README,
+    /// "Samplers").
     #[default]
     Sobol,
 }
