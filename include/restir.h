@@ -82,6 +82,9 @@ typedef enum restir_light_sampler {
   RESTIR_LIGHT_SAMPLER_UNIFORM = 0,
   // Lights chosen in proportion to their power.
   RESTIR_LIGHT_SAMPLER_POWER = 1,
+  // A light BVH choosing lights by their importance at the shading point (ReSTIR DI then
+  // draws its light candidates without light tiles).
+  RESTIR_LIGHT_SAMPLER_TREE = 2,
 } restir_light_sampler;
 
 // A library context: holds the message of the last failed call made with it. Create with

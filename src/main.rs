@@ -82,7 +82,8 @@ struct RenderArgs {
     /// Longest path in bounces (1 = direct lighting only).
     #[arg(long)]
     max_depth: Option<u32>,
-    /// How lights are chosen for next-event estimation: uniform or power.
+    /// How lights are chosen for next-event estimation and ReSTIR's light candidates: uniform,
+    /// power, or tree (a light BVH choosing by importance at the shading point).
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
     #[command(flatten)]
@@ -167,7 +168,7 @@ settings_args! { DiArgs for RestirDiSettings {
     /// ReSTIR DI: reuse shadow-ray results of unchanged samples (biased; see the README).
     visibility_cache => visibility_cache: bool,
     /// ReSTIR DI: draw light candidates from tiles of light points presampled each iteration
-    /// (true/false).
+    /// (true/false; off by default with --light-sampler tree, which tiles cannot draw from).
     light_tiles => light_tiles: bool,
 }}
 
@@ -542,10 +543,8 @@ fn integrator_settings(args: &RenderArgs) -> Result<IntegratorSettings> {
 /// The ReSTIR DI settings `restir render`'s flags ask for.
 fn di_settings(args: &RenderArgs) -> Result<RestirDiSettings> {
     let d = RestirDiSettings::default();
-    let r = args.restir.overlay(RestirDiSettings {
-        light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
-        ..d
-    });
+    let light_sampler = args.light_sampler.unwrap_or(d.light_sampler);
+    let r = args.restir.overlay(d.with_light_sampler(light_sampler));
     r.validate()?;
     Ok(r)
 }

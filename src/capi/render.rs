@@ -46,6 +46,9 @@ pub enum restir_light_sampler {
     RESTIR_LIGHT_SAMPLER_UNIFORM = 0,
     /// Lights chosen in proportion to their power.
     RESTIR_LIGHT_SAMPLER_POWER = 1,
+    /// A light BVH choosing lights by their importance at the shading point (ReSTIR DI then
+    /// draws its light candidates without light tiles).
+    RESTIR_LIGHT_SAMPLER_TREE = 2,
 }
 
 /// Progress callback: called after every iteration with the fraction of the budget spent, in
@@ -112,6 +115,7 @@ fn light_sampler_code(kind: LightSamplerKind) -> restir_light_sampler {
     match kind {
         LightSamplerKind::Uniform => restir_light_sampler::RESTIR_LIGHT_SAMPLER_UNIFORM,
         LightSamplerKind::Power => restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER,
+        LightSamplerKind::Tree => restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE,
     }
 }
 
@@ -208,9 +212,11 @@ pub(super) unsafe fn render_settings(
         v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER as u32 => {
             LightSamplerKind::Power
         }
+        v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE as u32 => LightSamplerKind::Tree,
         v => {
             return Err(CapiError::InvalidArgument(format!(
-                "settings.light_sampler {v} is not a restir_light_sampler (0 uniform, 1 power)"
+                "settings.light_sampler {v} is not a restir_light_sampler (0 uniform, 1 power, 2 \
+                 tree)"
             )))
         }
     };
@@ -230,19 +236,13 @@ pub(super) unsafe fn render_settings(
                     s.max_depth
                 )));
             }
-            let r = integrators::RestirDiSettings {
-                light_sampler,
-                ..integrators::RestirDiSettings::default()
-            };
+            let r = integrators::RestirDiSettings::default().with_light_sampler(light_sampler);
             r.validate()
                 .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
             IntegratorSettings::RestirDi(r)
         }
         v if v == restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32 => {
-            let di = integrators::RestirDiSettings {
-                light_sampler,
-                ..integrators::RestirDiSettings::default()
-            };
+            let di = integrators::RestirDiSettings::default().with_light_sampler(light_sampler);
             let gi = integrators::RestirGiSettings {
                 max_depth: s.max_depth,
                 light_sampler,

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use super::iteration::{Iterate, View};
 use crate::embree::{Hit, Ray};
 use crate::film::{Film, FilmSample};
-use crate::lights::{LightSampler, LightSamplerKind, SelectionU};
+use crate::lights::{LightContext, LightSampler, LightSamplerKind, SelectionU};
 use crate::materials::Bsdf;
 use crate::sampling::warp::power_heuristic;
 use crate::sampling::Rng;
@@ -107,6 +107,7 @@ impl<'w> PathTracer<'w> {
             mut beta,
             mut prev_pdf_bsdf,
             mut prev_p,
+            mut prev_n,
             hit: mut known_hit,
         } = state;
         if depth > self.settings.max_depth {
@@ -140,7 +141,11 @@ impl<'w> PathTracer<'w> {
                         let weight = if depth == 0 {
                             1.0
                         } else {
-                            let pdf_light = self.sampler.pmf(light)
+                            let prev = LightContext {
+                                p: prev_p,
+                                n: prev_n,
+                            };
+                            let pdf_light = self.sampler.pmf(prev, light)
                                 * world.lights.pdf_li_solid_angle(light, prev_p, &point);
                             power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
                         };
@@ -158,7 +163,8 @@ impl<'w> PathTracer<'w> {
             let bsdf = Bsdf::new(&params, ns);
 
             // Next-event estimation.
-            if let Some(chosen) = self.sampler.sample(SelectionU::from_rng(rng)) {
+            let ctx = LightContext::surface(si.p, ng);
+            if let Some(chosen) = self.sampler.sample(ctx, SelectionU::from_rng(rng)) {
                 let u = rng.next_vec2();
                 if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
                     let wi = ls.wi;
@@ -199,6 +205,7 @@ impl<'w> PathTracer<'w> {
             }
             prev_pdf_bsdf = bs.pdf_solid_angle;
             prev_p = si.p;
+            prev_n = Some(ng);
             ray = Ray::new(si.spawn_origin(bs.wi), bs.wi, f32::INFINITY);
 
             // Russian roulette on the throughput.
@@ -228,6 +235,10 @@ pub(crate) struct PathState {
     pub prev_pdf_bsdf: f32,
     /// Where `ray` left from.
     pub prev_p: Vec3,
+    /// The normal of the surface `ray` left from, on the side it left through (with `prev_p`,
+    /// the light sampler's context for the MIS weight of the emission it hits); `None` for a
+    /// camera ray.
+    pub prev_n: Option<Vec3>,
     /// The hit of `ray` when it has been traced already.
     pub hit: Option<Hit>,
 }
@@ -241,6 +252,7 @@ impl PathState {
             beta: Vec3::ONE,
             prev_pdf_bsdf: 0.0,
             prev_p: ray.origin,
+            prev_n: None,
             hit: None,
         }
     }

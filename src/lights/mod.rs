@@ -11,13 +11,16 @@
 
 pub mod punctual;
 pub mod sampler;
+pub mod tree;
 pub mod triangle;
 
 pub use crate::sampling::alias::SelectionU;
 pub use punctual::{range_window, spot_attenuation, spot_solid_angle};
 pub use sampler::{
-    LightSampler, LightSamplerKind, PowerLightSampler, SampledLight, UniformLightSampler,
+    LightContext, LightSampler, LightSamplerKind, PowerLightSampler, SampledLight,
+    UniformLightSampler,
 };
+pub use tree::TreeLightSampler;
 pub use triangle::TriangleLight;
 
 use glam::{Vec2, Vec3};
@@ -29,8 +32,8 @@ use crate::scene::{PunctualKind, PunctualLight, Scene};
 /// Errors of the lights module seen by users.
 #[derive(Debug, thiserror::Error, Clone, PartialEq, Eq)]
 pub enum LightError {
-    /// A light sampler name that is not one of `uniform`, `power`.
-    #[error("unknown light sampler '{0}' (expected 'uniform' or 'power')")]
+    /// A light sampler name that is not one of `uniform`, `power`, `tree`.
+    #[error("unknown light sampler '{0}' (expected 'uniform', 'power' or 'tree')")]
     UnknownSampler(String),
 }
 

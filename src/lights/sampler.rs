@@ -3,17 +3,48 @@
 //! Each sampler pairs `sample(u)` with `pmf(light)`, so that ReSTIR can re-evaluate the source
 //! density of a light sample it did not draw. `u` is a [`SelectionU`], a 64-bit index and a
 //! separate coin, so that the choice follows `pmf` exactly at any light count (one `f32` has
-//! too few bits for a million lights). The samplers are context-free (the mass does not
-//! depend on the shading point); a context-aware sampler (a light BVH) would add methods taking
-//! the receiver, with these as its context-free fallback.
+//! too few bits for a million lights). Both methods take the shading context ([`LightContext`]:
+//! the receiver's point and normal); the uniform and power samplers ignore it, the light tree
+//! ([`super::tree::TreeLightSampler`]) chooses by importance at it.
 
 use std::fmt;
 use std::str::FromStr;
 
+use glam::Vec3;
+
 use crate::sampling::alias::{AliasTable, SelectionU};
 use crate::scene::Scene;
 
+use super::tree::TreeLightSampler;
 use super::{LightError, LightSet};
+
+/// Where a light is chosen for (pbrt's `LightSampleContext`): the receiver's point and, for a
+/// surface, its normal on the side light may arrive from (the side facing the viewer, the
+/// geometric normal whose positive half-space the estimators accept). A context-aware sampler
+/// must give the same mass for the same context in `sample` and `pmf`, so every caller passes
+/// the context of the vertex the light sample is for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightContext {
+    /// The receiving point, world space.
+    pub p: Vec3,
+    /// Unit normal of the receiving surface on the side that can receive light; `None` when
+    /// any direction can (a point in a medium, or a test).
+    pub n: Option<Vec3>,
+}
+
+impl LightContext {
+    /// The context of a surface point `p` receiving light through the half-space of `n`.
+    #[inline]
+    pub fn surface(p: Vec3, n: Vec3) -> Self {
+        LightContext { p, n: Some(n) }
+    }
+
+    /// The context of a point `p` that receives light from every direction.
+    #[inline]
+    pub fn point(p: Vec3) -> Self {
+        LightContext { p, n: None }
+    }
+}
 
 /// A light chosen by a [`LightSampler`], with the probability mass of choosing it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,13 +57,14 @@ pub struct SampledLight {
 
 /// Chooses lights with known probabilities.
 pub trait LightSampler: Send + Sync {
-    /// Chooses a light from the uniforms `u` (draw them with [`SelectionU::from_rng`]); `None`
-    /// when there are no lights.
-    fn sample(&self, u: SelectionU) -> Option<SampledLight>;
+    /// Chooses a light for the receiver `ctx` from the uniforms `u` (draw them with
+    /// [`SelectionU::from_rng`]); `None` when there are no lights, or (for a context-aware
+    /// sampler) when no light can contribute at `ctx`.
+    fn sample(&self, ctx: LightContext, u: SelectionU) -> Option<SampledLight>;
 
-    /// Probability mass with which [`Self::sample`] chooses `light` (0 for a light it never
-    /// chooses or an index out of range).
-    fn pmf(&self, light: u32) -> f32;
+    /// Probability mass with which [`Self::sample`] chooses `light` for `ctx` (0 for a light it
+    /// never chooses there or an index out of range).
+    fn pmf(&self, ctx: LightContext, light: u32) -> f32;
 }
 
 /// A uniform choice among `n` from the 64 index bits of `u` (its coin is not used); `None` when
@@ -70,7 +102,7 @@ impl UniformLightSampler {
 }
 
 impl LightSampler for UniformLightSampler {
-    fn sample(&self, u: SelectionU) -> Option<SampledLight> {
+    fn sample(&self, _ctx: LightContext, u: SelectionU) -> Option<SampledLight> {
         let light = uniform_index(u, self.count)?;
         Some(SampledLight {
             light,
@@ -78,7 +110,7 @@ impl LightSampler for UniformLightSampler {
         })
     }
 
-    fn pmf(&self, light: u32) -> f32 {
+    fn pmf(&self, _ctx: LightContext, light: u32) -> f32 {
         if light < self.count {
             1.0 / self.count as f32
         } else {
@@ -117,7 +149,7 @@ impl PowerLightSampler {
 }
 
 impl LightSampler for PowerLightSampler {
-    fn sample(&self, u: SelectionU) -> Option<SampledLight> {
+    fn sample(&self, ctx: LightContext, u: SelectionU) -> Option<SampledLight> {
         match &self.table {
             Some(table) => {
                 let (light, pmf) = table.sample(u)?;
@@ -126,14 +158,14 @@ impl LightSampler for PowerLightSampler {
                     pmf,
                 })
             }
-            None => self.uniform.sample(u),
+            None => self.uniform.sample(ctx, u),
         }
     }
 
-    fn pmf(&self, light: u32) -> f32 {
+    fn pmf(&self, ctx: LightContext, light: u32) -> f32 {
         match &self.table {
             Some(table) => table.pmf(light as usize),
-            None => self.uniform.pmf(light),
+            None => self.uniform.pmf(ctx, light),
         }
     }
 }
@@ -146,18 +178,31 @@ pub enum LightSamplerKind {
     /// [`PowerLightSampler`] (the default).
     #[default]
     Power,
+    /// [`TreeLightSampler`]: a light BVH, importance at the receiver.
+    Tree,
 }
 
 impl LightSamplerKind {
     /// Every kind, in the order the CLI lists them.
-    pub const ALL: [LightSamplerKind; 2] = [LightSamplerKind::Uniform, LightSamplerKind::Power];
+    pub const ALL: [LightSamplerKind; 3] = [
+        LightSamplerKind::Uniform,
+        LightSamplerKind::Power,
+        LightSamplerKind::Tree,
+    ];
 
     /// The kind's name as parsed by [`FromStr`].
     pub fn name(self) -> &'static str {
         match self {
             LightSamplerKind::Uniform => "uniform",
             LightSamplerKind::Power => "power",
+            LightSamplerKind::Tree => "tree",
         }
+    }
+
+    /// True when the sampler's masses depend on the [`LightContext`], so that light samples
+    /// cannot be drawn ahead of knowing the receiver (as ReSTIR DI's light tiles are).
+    pub fn uses_context(self) -> bool {
+        matches!(self, LightSamplerKind::Tree)
     }
 
     /// Builds this sampler over `lights`, the light set of `scene`.
@@ -165,6 +210,7 @@ impl LightSamplerKind {
         match self {
             LightSamplerKind::Uniform => Box::new(UniformLightSampler::new(lights)),
             LightSamplerKind::Power => Box::new(PowerLightSampler::new(scene, lights)),
+            LightSamplerKind::Tree => Box::new(TreeLightSampler::new(scene, lights)),
         }
     }
 }
@@ -178,7 +224,7 @@ impl fmt::Display for LightSamplerKind {
 impl FromStr for LightSamplerKind {
     type Err = LightError;
 
-    /// Parses `uniform` or `power` (case-insensitive, surrounding spaces ignored).
+    /// Parses `uniform`, `power` or `tree` (case-insensitive, surrounding spaces ignored).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let t = s.trim();
         LightSamplerKind::ALL
@@ -197,6 +243,12 @@ mod tests {
     use crate::sampling::Rng;
     use crate::scene::{Instance, Mesh, PunctualKind, PunctualLight};
     use glam::{Affine3A, Vec3};
+
+    /// The context of the context-free samplers' tests (they ignore it).
+    const CTX: LightContext = LightContext {
+        p: Vec3::ZERO,
+        n: None,
+    };
 
     /// Triangles of areas 0.5·k² (k = 1..=4), one of them twice as bright and double-sided; a
     /// non-emissive triangle (not a light); three point lights, the last one black (power 0).
@@ -262,14 +314,14 @@ mod tests {
         let mut sums = vec![0.0f64; light_count as usize];
         let mut rng = Rng::new(seed, 0);
         for _ in 0..n {
-            let s = sampler.sample(SelectionU::from_rng(&mut rng)).unwrap();
+            let s = sampler.sample(CTX, SelectionU::from_rng(&mut rng)).unwrap();
             assert!(s.light < light_count, "light {} out of range", s.light);
             assert!(s.pmf > 0.0);
-            assert_eq!(s.pmf, sampler.pmf(s.light), "sample's pmf vs pmf()");
+            assert_eq!(s.pmf, sampler.pmf(CTX, s.light), "sample's pmf vs pmf()");
             sums[s.light as usize] += 1.0 / (s.pmf as f64 * n as f64);
         }
         for (light, &sum) in sums.iter().enumerate() {
-            let p = sampler.pmf(light as u32) as f64;
+            let p = sampler.pmf(CTX, light as u32) as f64;
             if p == 0.0 {
                 assert_eq!(sum, 0.0, "light {light} has pmf 0 but was sampled");
                 continue;
@@ -280,9 +332,9 @@ mod tests {
                 "light {light}: Σ 1/(pmf·N) expected 1 ± {sigma}, saw {sum}"
             );
         }
-        let total: f64 = (0..light_count).map(|l| sampler.pmf(l) as f64).sum();
+        let total: f64 = (0..light_count).map(|l| sampler.pmf(CTX, l) as f64).sum();
         assert!((total - 1.0).abs() < 1e-5, "Σ pmf expected 1, saw {total}");
-        assert_eq!(sampler.pmf(light_count), 0.0);
+        assert_eq!(sampler.pmf(CTX, light_count), 0.0);
     }
 
     #[test]
@@ -292,14 +344,19 @@ mod tests {
         assert_eq!(lights.len(), 7);
         let sampler = UniformLightSampler::new(&lights);
         for l in 0..7 {
-            assert_eq!(sampler.pmf(l), 1.0 / 7.0);
+            assert_eq!(sampler.pmf(CTX, l), 1.0 / 7.0);
         }
         check_unbiased(&sampler, 7, 41);
-        let light_of = |index| sampler.sample(SelectionU::new(index, 0.5)).unwrap().light;
+        let light_of = |index| {
+            sampler
+                .sample(CTX, SelectionU::new(index, 0.5))
+                .unwrap()
+                .light
+        };
         assert_eq!((light_of(0), light_of(u64::MAX)), (0, 6));
         let empty = UniformLightSampler::new(&LightSet::default());
-        assert!(empty.sample(SelectionU::new(0, 0.5)).is_none());
-        assert_eq!(empty.pmf(0), 0.0);
+        assert!(empty.sample(CTX, SelectionU::new(0, 0.5)).is_none());
+        assert_eq!(empty.pmf(CTX, 0), 0.0);
     }
 
     #[test]
@@ -329,7 +386,7 @@ mod tests {
                 (seen - power).abs() < 1e-5 * total,
                 "light {light}: power {power}, saw {seen}"
             );
-            let pmf = sampler.pmf(l);
+            let pmf = sampler.pmf(CTX, l);
             assert!(
                 (pmf - power / total).abs() < 1e-6,
                 "light {light}: pmf expected {}, saw {pmf}",
@@ -361,7 +418,11 @@ mod tests {
         let sampler = PowerLightSampler::new(&scene, &lights);
         assert!(sampler.is_uniform_fallback());
         assert_eq!(
-            (sampler.pmf(0), sampler.pmf(1), sampler.pmf(2)),
+            (
+                sampler.pmf(CTX, 0),
+                sampler.pmf(CTX, 1),
+                sampler.pmf(CTX, 2)
+            ),
             (0.5, 0.5, 0.0)
         );
         check_unbiased(&sampler, 2, 47);
@@ -382,9 +443,9 @@ mod tests {
         let scene = scene();
         let lights = LightSet::new(&scene);
         let uniform = LightSamplerKind::Uniform.build(&scene, &lights);
-        assert_eq!(uniform.pmf(6), 1.0 / 7.0);
+        assert_eq!(uniform.pmf(CTX, 6), 1.0 / 7.0);
         let power = LightSamplerKind::Power.build(&scene, &lights);
-        assert_eq!(power.pmf(6), 0.0, "the black light has no power");
+        assert_eq!(power.pmf(CTX, 6), 0.0, "the black light has no power");
     }
 
     /// Bound on |z| of one aggregate frequency: two-sided significance 6.8e-6 per set.
@@ -407,7 +468,7 @@ mod tests {
         let mut rng = Rng::new(0x5E1EC7, 0);
         let (mut new, mut old) = (vec![0.0f64; count as usize], vec![0.0f64; count as usize]);
         for _ in 0..draws {
-            let s = sampler.sample(SelectionU::from_rng(&mut rng)).unwrap();
+            let s = sampler.sample(CTX, SelectionU::from_rng(&mut rng)).unwrap();
             new[s.light as usize] += 1.0;
             old[uniform_index_single_float(rng.next_f32(), count).unwrap() as usize] += 1.0;
         }
@@ -431,7 +492,12 @@ mod tests {
     fn uniform_sampler_reaches_every_light_beyond_2_pow_24() {
         let count = (1u32 << 24) + 3;
         let sampler = UniformLightSampler { count };
-        let light_of = |index| sampler.sample(SelectionU::new(index, 0.0)).unwrap().light;
+        let light_of = |index| {
+            sampler
+                .sample(CTX, SelectionU::new(index, 0.0))
+                .unwrap()
+                .light
+        };
         assert_eq!((light_of(0), light_of(u64::MAX)), (0, count - 1));
         let mut reached = vec![false; count as usize];
         for k in 0..1u32 << 24 {
@@ -466,7 +532,7 @@ mod tests {
         let table = sampler.table.as_ref().unwrap();
         // Class of each light: 0 dim, 1 bright, 2 neither.
         let class: Vec<u8> = (0..n)
-            .map(|i| match sampler.pmf(i as u32) as f64 * n as f64 {
+            .map(|i| match sampler.pmf(CTX, i as u32) as f64 * n as f64 {
                 s if s > 0.0 && s < 0.05 => 0,
                 s if s >= 16.0 => 1,
                 _ => 2,
@@ -474,12 +540,12 @@ mod tests {
             .collect();
         let mut pmf = [0.0f64; 3];
         for (i, &c) in class.iter().enumerate() {
-            pmf[c as usize] += sampler.pmf(i as u32) as f64;
+            pmf[c as usize] += sampler.pmf(CTX, i as u32) as f64;
         }
         let draws = 16_000_000u64;
         let (mut new, mut old) = ([0u64; 3], [0u64; 3]);
         for _ in 0..draws {
-            let s = sampler.sample(SelectionU::from_rng(&mut rng)).unwrap();
+            let s = sampler.sample(CTX, SelectionU::from_rng(&mut rng)).unwrap();
             new[class[s.light as usize] as usize] += 1;
             old[class[table.sample_single_float(rng.next_f32()).unwrap().0] as usize] += 1;
         }

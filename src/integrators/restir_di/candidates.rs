@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::embree::Ray;
 use crate::integrators::iteration::View;
-use crate::lights::{LightPoint, LightSampler, SelectionU};
+use crate::lights::{LightContext, LightPoint, LightSampler, SelectionU};
 use crate::materials::Bsdf;
 use crate::sampling::Rng;
 use crate::world::{offset_origin, World};
@@ -47,6 +47,7 @@ pub(crate) fn pass(
 ) -> u64 {
     let width = view.width as usize;
     let use_tiles = settings.light_tiles && settings.candidates > 0;
+    debug_assert!(!use_tiles || !settings.light_sampler.uses_context());
     if use_tiles {
         let count = LightTiles::tile_count(out.len());
         tiles.build(world, sampler, count, view.seed, iteration);
@@ -84,7 +85,8 @@ pub(crate) fn pass(
 
 /// The initial reservoir of one domain; returns it and the rays traced (BSDF candidates).
 /// Light candidates are uniform picks from `tile` when given (see [`super::light_tiles`]),
-/// otherwise direct draws from `sampler`: both have the density `pmf · pdf_area`.
+/// otherwise direct draws from `sampler` for the domain's point and normal: both have the
+/// density `pmf · pdf_area`.
 pub(crate) fn initial_reservoir(
     world: &World,
     sampler: &dyn LightSampler,
@@ -101,13 +103,14 @@ pub(crate) fn initial_reservoir(
     let r = &mut out.reservoir;
     let mut target_y = 0.0f32;
     let mut rays = 0u64;
+    let ctx = LightContext::surface(domain.p, domain.ng);
     let run = tile.map(|t| (t, choose_run_start(t, rng)));
     for i in 0..light_candidates {
         let entry = match run {
             Some((tile, start)) => *run_entry(tile, start, i as usize),
             None => {
                 let u_light = SelectionU::from_rng(rng);
-                presample(world, sampler, u_light, rng.next_vec2())
+                presample(world, sampler, ctx, u_light, rng.next_vec2())
             }
         };
         let u_select = rng.next_f32();
@@ -156,7 +159,7 @@ pub(crate) fn initial_reservoir(
                 continue;
             };
             let p_hat = crate::integrators::domain::target_of(c.f);
-            let p_light = sampler.pmf(point.light) * lights.pdf_area(point.light);
+            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(point.light);
             let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);
             if r.update(DiSample { point, emission }, w, u_select) {

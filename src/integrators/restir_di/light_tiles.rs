@@ -24,7 +24,7 @@
 
 use rayon::prelude::*;
 
-use crate::lights::{LightPoint, LightSampler, SelectionU, TriangleEmission};
+use crate::lights::{LightContext, LightPoint, LightSampler, SelectionU, TriangleEmission};
 use crate::sampling::Rng;
 use crate::world::World;
 
@@ -35,6 +35,15 @@ pub(crate) const TILE_SIZE: usize = 1024;
 
 /// Most tiles per iteration (that of the paper, for 1920 × 1080).
 pub(crate) const MAX_TILES: usize = 128;
+
+/// The context tiles are drawn for: none, since they are drawn before any receiver is known.
+/// Only samplers whose masses do not depend on the context build tiles
+/// ([`LightSamplerKind::uses_context`](crate::lights::LightSamplerKind::uses_context); the
+/// settings' `validate` rejects tiles with the light tree), so its value is never read.
+const NO_RECEIVER: LightContext = LightContext {
+    p: glam::Vec3::ZERO,
+    n: None,
+};
 
 /// Pixels per tile below [`MAX_TILES`]: about one presampled point per pixel, so that the
 /// presampling stays a small share of the candidate pass.
@@ -79,7 +88,8 @@ impl LightTiles {
         self.samples.len() / TILE_SIZE
     }
 
-    /// Draws `tiles` tiles for `iteration` (deterministic for a seed, whatever the threads).
+    /// Draws `tiles` tiles for `iteration` (deterministic for a seed, whatever the threads)
+    /// from `sampler`, a context-free sampler (see [`NO_RECEIVER`]).
     pub fn build(
         &mut self,
         world: &World,
@@ -98,7 +108,7 @@ impl LightTiles {
                 for entry in out.iter_mut() {
                     let u_light = SelectionU::from_rng(&mut rng);
                     let u_point = rng.next_vec2();
-                    *entry = presample(world, sampler, u_light, u_point);
+                    *entry = presample(world, sampler, NO_RECEIVER, u_light, u_point);
                 }
             });
     }
@@ -136,15 +146,17 @@ fn uniform_below(u: u64, n: usize) -> usize {
     ((u as u128 * n as u128) >> 64) as usize
 }
 
-/// One draw of the direct scheme: a light by the sampler's `pmf`, a point on it by `pdf_area`.
+/// One draw of the direct scheme for the receiver `ctx`: a light by the sampler's `pmf`, a
+/// point on it by `pdf_area`.
 pub(crate) fn presample(
     world: &World,
     sampler: &dyn LightSampler,
+    ctx: LightContext,
     u_light: SelectionU,
     u_point: glam::Vec2,
 ) -> PresampledLight {
     let lights = &world.lights;
-    let Some(chosen) = sampler.sample(u_light) else {
+    let Some(chosen) = sampler.sample(ctx, u_light) else {
         return PresampledLight::FAILED;
     };
     let Some(s) = lights.sample_point(chosen.light, u_point) else {
@@ -210,7 +222,8 @@ mod tests {
                 let point = entry.point.expect("every light has area");
                 observed[point.light as usize] += 1.0;
                 draws += 1;
-                let expected_p = sampler.pmf(point.light) * world.lights.pdf_area(point.light);
+                let expected_p =
+                    sampler.pmf(NO_RECEIVER, point.light) * world.lights.pdf_area(point.light);
                 assert!(
                     (entry.p_src - expected_p).abs() <= 1e-6 * expected_p,
                     "p_src {} != pmf · pdf_area {expected_p}",
@@ -224,7 +237,7 @@ mod tests {
             }
         }
         let expected: Vec<f64> = (0..n as u32)
-            .map(|l| draws as f64 * f64::from(sampler.pmf(l)))
+            .map(|l| draws as f64 * f64::from(sampler.pmf(NO_RECEIVER, l)))
             .collect();
         if let Err(e) = chi2_test(&observed, &expected).check(SIGNIFICANCE, 2) {
             panic!("presampled lights do not follow the pmf: {e}");

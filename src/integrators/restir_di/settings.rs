@@ -21,11 +21,14 @@ pub struct RestirDiSettings {
     /// Initial BSDF candidates per pixel, MIS-combined with the light candidates (balance
     /// heuristic in area measure); implies the visibility test.
     pub bsdf_candidates: u32,
-    /// How light candidates choose a light.
+    /// How light candidates choose a light (for the tree: at the domain's point and normal).
     pub light_sampler: LightSamplerKind,
     /// Draw light candidates from tiles of light points presampled once per iteration
     /// (Wyman & Panteleev 2021), which makes the candidate pass's cost independent of the light
     /// count; otherwise each candidate is drawn from the whole light set. Both are unbiased.
+    /// Tiles are drawn before the receivers are known, so they need a light sampler that does
+    /// not use the context: [`Self::with_light_sampler`] turns them off for the tree, and
+    /// [`Self::validate`] rejects them with it.
     pub light_tiles: bool,
     /// Shadow-test each initial reservoir's sample and zero W when occluded (Bitterli 2020's
     /// visibility reuse).
@@ -96,12 +99,30 @@ impl Default for RestirDiSettings {
 }
 
 impl RestirDiSettings {
+    /// These settings with light candidates chosen by `light_sampler`, and without light tiles
+    /// when that sampler needs the receiver (the light tree), which tiles cannot give it.
+    pub fn with_light_sampler(self, light_sampler: LightSamplerKind) -> Self {
+        RestirDiSettings {
+            light_sampler,
+            light_tiles: self.light_tiles && !light_sampler.uses_context(),
+            ..self
+        }
+    }
+
     /// Checks every setting's range.
     pub fn validate(&self) -> Result<(), RestirDiError> {
         let bad = |m: String| Err(RestirDiError::InvalidSetting(m));
         if self.candidates == 0 {
             // BSDF candidates alone never find punctual lights, which every target includes.
             return bad("at least one light candidate is needed (BSDF candidates cannot sample punctual lights)".into());
+        }
+        if self.light_tiles && self.light_sampler.uses_context() {
+            return bad(format!(
+                "light tiles are presampled before the shading points are known, so they cannot \
+                 draw from the '{}' light sampler, which chooses by importance at the shading \
+                 point: turn light tiles off (--light-tiles false)",
+                self.light_sampler
+            ));
         }
         self.reuse_params()
             .validate()

@@ -14,7 +14,7 @@ use crate::embree::Ray;
 use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::iteration::View;
 use crate::integrators::path::{PathState, PathTracer};
-use crate::lights::{LightSampler, SelectionU};
+use crate::lights::{LightContext, LightSampler, SelectionU};
 use crate::sampling::warp::{
     pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
 };
@@ -126,6 +126,7 @@ fn sample_point(
             beta: Vec3::ONE,
             prev_pdf_bsdf: bs.pdf_solid_angle,
             prev_p: domain.p,
+            prev_n: Some(domain.ng),
             hit: Some(hit),
         };
         let traced = tracer.trace(state, rng, None);
@@ -149,7 +150,8 @@ fn sample_point(
     // may depend on the direction toward the primary hit (not even whether the BSDF at x_s
     // reflects the light toward it), or the shift would not be exact.
     let sampler: &dyn LightSampler = tracer.light_sampler();
-    if let Some(chosen) = sampler.sample(SelectionU::from_rng(rng)) {
+    let ctx = LightContext::surface(si.p, ng);
+    if let Some(chosen) = sampler.sample(ctx, SelectionU::from_rng(rng)) {
         let u = rng.next_vec2();
         if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
             let cos = ls.wi.dot(ns);
@@ -184,6 +186,7 @@ fn sample_point(
             beta: Vec3::ONE,
             prev_pdf_bsdf: q,
             prev_p: si.p,
+            prev_n: Some(ng),
             hit: None,
         };
         let traced = tracer.trace(state, rng, None);
