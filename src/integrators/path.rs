@@ -390,7 +390,7 @@ pub(crate) mod tests {
         let world = World::new(scene).expect("world");
         let f = 4.0 * view_factor_corner(0.5 * side as f64, 0.5 * side as f64, h as f64);
         let expected = rho as f64 * le as f64 * f;
-        for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+        for kind in LightSamplerKind::ALL {
             let tracer = PathTracer::new(
                 &world,
                 PathSettings {
@@ -416,6 +416,68 @@ pub(crate) mod tests {
 
     /// Furnace: inside a closed box whose walls all emit Le and reflect ρ (Lambertian), the
     /// radiance along any ray with max depth D is Le · Σ_{k=0..D} ρ^k (Russian roulette on).
+    /// The path tracer choosing lights with the light tree converges to the one choosing by
+    /// power at `max_depth` (the tree's context at every vertex, and at the MIS weight of
+    /// emission found by BSDF sampling): the convergence harness's reference
+    /// by power, as many runs and samples with the tree (independent seeds), z-tests over the
+    /// frame and its quadrants with a relative standard error below 0.22% (a 1% bias is at
+    /// least 4.5 σ away). `spp` samples per pixel in each of the reference's and the tree's runs.
+    fn check_tree_converges_to_power(name: &str, scene: Scene, max_depth: u32, spp: u32) {
+        use crate::integrators::convergence::{
+            compare_runs, reference_along, settings_for, Layer, MAX_REL_SE, REF_RUNS,
+        };
+        use crate::integrators::render::{render, IntegratorSettings};
+        let power = PathSettings {
+            max_depth,
+            light_sampler: LightSamplerKind::Power,
+            ..PathSettings::default()
+        };
+        let tree = IntegratorSettings::Path(PathSettings {
+            light_sampler: LightSamplerKind::Tree,
+            ..power.clone()
+        });
+        let camera = scene.cameras[0].clone();
+        let r = reference_along(scene, vec![camera], spp, power, Layer::Radiance);
+        let runs: Vec<Vec<f64>> = (0..REF_RUNS)
+            .map(|seed| {
+                let s = settings_for(&r.scene_for_camera, tree.clone(), spp, 5000 + seed);
+                let image = render(&r.world, &s, &mut |_| true).expect("render").image;
+                Layer::Radiance.luminance(&image)
+            })
+            .collect();
+        let (worst, rel, failures) = compare_runs(&r, &runs, true, MAX_REL_SE);
+        println!(
+            "{name}: tree against power, relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        assert!(
+            failures.is_empty(),
+            "{name}: the path tracer with the light tree is biased:\n{}",
+            failures.join("\n")
+        );
+    }
+
+    #[test]
+    fn tree_converges_to_power_with_many_lights() {
+        // The Cornell box with its light cut into 2048 emitters of two radiances.
+        check_tree_converges_to_power(
+            "2048 lights",
+            crate::integrators::restir_di::tests::cornell_box_with_split_light(5),
+            2,
+            crate::integrators::convergence::REF_SPP / 4,
+        );
+    }
+
+    #[test]
+    fn tree_converges_to_power_with_punctual_lights() {
+        check_tree_converges_to_power(
+            "punctual_lights",
+            crate::scene::generate::punctual_lights(),
+            2,
+            crate::integrators::convergence::REF_SPP / 2,
+        );
+    }
+
     #[test]
     fn furnace_box_sums_the_neumann_series() {
         let (rho, le) = (0.6f32, 0.5f32);

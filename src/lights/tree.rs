@@ -1,10 +1,10 @@
-//! The light tree (docs/restir.md §13): a bounding volume hierarchy over the lights whose nodes
+//! The light tree (docs/restir.md §12): a bounding volume hierarchy over the lights whose nodes
 //! carry the total power, a box and a cone bounding the emitters' normals, so that a light can
 //! be chosen in proportion to a conservative estimate of what each subtree contributes at the
 //! receiver (the scheme of pbrt-v4's BVH light sampler and of Cycles' light tree).
 //!
 //! Triangles, point and spot lights live in the tree; directional lights, which have no
-//! position, are chosen beside it with their share of the power (§13.4). Lights of zero power
+//! position, are chosen beside it with their share of the power (§12.4). Lights of zero power
 //! are never chosen, as with the power sampler; when no light has power the sampler chooses
 //! uniformly.
 
@@ -19,20 +19,20 @@ use super::LightSet;
 
 /// Slack of the bound tests, in cosine: a node is ruled out only when it is at least this far
 /// beyond the emission or the receiver's horizon, so that rounding in the cones can never give
-/// a mass of 0 to a light that contributes (§13.2).
+/// a mass of 0 to a light that contributes (§12.2).
 const COS_SLACK: f32 = 1e-4;
 
 /// Smallest squared distance used in an importance (a receiver on a point light).
 const MIN_DIST2: f32 = 1e-12;
 
-/// Buckets of the split search along each axis (§13.3).
+/// Buckets of the split search along each axis (§12.3).
 const BUCKETS: usize = 12;
 
 /// Subtrees with more lights than this are built in parallel (deterministically: the split of a
 /// node does not depend on the threads).
 const PARALLEL_BUILD: usize = 4096;
 
-/// Most levels below the root: the bit trail of a light is one `u64` (§13.3).
+/// Most levels below the root: the bit trail of a light is one `u64` (§12.3).
 const MAX_DEPTH: u32 = 64;
 
 /// Marks a light that has no leaf in the tree.
@@ -41,7 +41,7 @@ const NO_LEAF: u32 = u32::MAX;
 /// The high bit of [`Node::child_or_light`]: the node is a leaf.
 const LEAF_BIT: u32 = 1 << 31;
 
-/// What a subtree's lights can emit: the bounds of §13.1.
+/// What a subtree's lights can emit: the bounds of §12.1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct LightBounds {
     /// Minimum corner of the box bounding the emitting points.
@@ -75,7 +75,7 @@ impl LightBounds {
         }
     }
 
-    /// The conservative importance of these lights at the receiver `ctx` (§13.2):
+    /// The conservative importance of these lights at the receiver `ctx` (§12.2):
     /// `Φ · cos θ'_e / d² · cos θ'_i`, with `d` the distance to the box's centre (at least the
     /// radius of its bounding sphere), `θ'_e` the smallest angle the emitters' normals can make
     /// with the direction to the receiver and `θ'_i` the smallest angle a direction into the
@@ -147,7 +147,7 @@ impl LightBounds {
         2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
     }
 
-    /// The split cost of §13.3: `Φ · M_Ω · area`, `M_Ω` the solid-angle measure of the normal
+    /// The split cost of §12.3: `Φ · M_Ω · area`, `M_Ω` the solid-angle measure of the normal
     /// cone widened by the emission angle.
     fn cost(&self, pad: f32) -> f32 {
         let theta_o = self.cos_theta_o.clamp(-1.0, 1.0).acos();
@@ -250,7 +250,7 @@ fn child_probabilities(left: f32, right: f32) -> Option<(f64, f64)> {
 }
 
 /// Successive binary choices from the 64 index bits of a [`SelectionU`] and then its coin
-/// (§13.2): `u` is uniform over `0..range`; choosing "first" with probability `p` keeps the
+/// (§12.2): `u` is uniform over `0..range`; choosing "first" with probability `p` keeps the
 /// first `⌊p · range⌋` values, so the choice has probability `p` up to `1/range` and what is
 /// left of `u` stays exactly uniform for the next choice. The range shrinks by the chosen
 /// probability at every level (to `pmf · 2⁶⁴` after a whole path); when it falls below 2⁴⁰ the
@@ -410,7 +410,7 @@ impl TreeLightSampler {
         }
     }
 
-    /// The probability of choosing a directional light at `ctx` (§13.4): their power share,
+    /// The probability of choosing a directional light at `ctx` (§12.4): their power share,
     /// or 1 when the tree has nothing that can contribute there.
     fn p_directional(&self, ctx: LightContext) -> f64 {
         if self.directional.is_empty() {
@@ -515,7 +515,7 @@ impl LightSampler for TreeLightSampler {
     }
 }
 
-/// The bounds of one light with power `phi` (§13.1); `None` for directional lights (outside
+/// The bounds of one light with power `phi` (§12.1); `None` for directional lights (outside
 /// the tree) and indices out of range.
 fn light_bounds(scene: &Scene, lights: &LightSet, light: u32, phi: f32) -> Option<LightBounds> {
     if let Some(tri) = lights.triangle(light) {
@@ -567,7 +567,7 @@ fn ceil_log2(n: usize) -> u32 {
 }
 
 /// Builds the subtree of `items` (at least one) into `nodes` (exactly `2·len − 1` of them) at
-/// `depth` below the root, no leaf deeper than `max_depth` (§13.3).
+/// `depth` below the root, no leaf deeper than `max_depth` (§12.3).
 fn build(items: &mut [BuildLight], nodes: &mut [Node], depth: u32, max_depth: u32) {
     debug_assert_eq!(nodes.len(), 2 * items.len() - 1);
     let bounds = items[1..]

@@ -178,6 +178,15 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         },
         2 * ITERATIONS,
     ));
+    // Light candidates from the light tree, at the domain's point and normal (no tiles).
+    out.push((
+        "pairwise, tree light sampler, radius 3".to_string(),
+        RestirDiSettings {
+            radius: 3.0,
+            ..RestirDiSettings::default().with_light_sampler(crate::lights::LightSamplerKind::Tree)
+        },
+        2 * ITERATIONS,
+    ));
     // The benchmark's configuration for stills: spatial reuse only.
     out.push((
         "pairwise, light candidates only, no temporal reuse, radius 3".to_string(),
@@ -276,7 +285,7 @@ fn converges_with_a_moving_camera_and_a_binding_m_cap() {
 /// The Cornell box with its ceiling light cut into `4^levels` times as many triangles, the
 /// pieces alternating between the light's radiance × 1.5 and × 0.5 (the same total power, a
 /// light set of thousands of emitters of two powers).
-fn cornell_box_with_split_light(levels: u32) -> Scene {
+pub(crate) fn cornell_box_with_split_light(levels: u32) -> Scene {
     let mut scene = generate::cornell_box();
     let light = scene
         .materials
@@ -335,6 +344,15 @@ fn converges_with_thousands_of_lights() {
                 temporal: false,
                 radius: 3.0,
                 ..RestirDiSettings::default()
+            },
+        ),
+        (
+            "tree light sampler, no temporal, radius 3",
+            RestirDiSettings {
+                temporal: false,
+                radius: 3.0,
+                ..RestirDiSettings::default()
+                    .with_light_sampler(crate::lights::LightSamplerKind::Tree)
             },
         ),
     ] {
@@ -461,29 +479,59 @@ fn wrong_mis_weights_are_caught() {
 fn image_is_identical_for_one_and_two_threads() {
     let scene = generate::cornell_box();
     let world = World::new(scene.clone()).expect("world");
-    let image = |threads: usize| {
-        let mut s = settings_for(
-            &scene,
-            IntegratorSettings::RestirDi(RestirDiSettings {
-                candidates: 8,
-                ..RestirDiSettings::default()
-            }),
-            4,
-            9,
+    for light_sampler in [
+        crate::lights::LightSamplerKind::Power,
+        crate::lights::LightSamplerKind::Tree,
+    ] {
+        let image = |threads: usize| {
+            let mut s = settings_for(
+                &scene,
+                IntegratorSettings::RestirDi(
+                    RestirDiSettings {
+                        candidates: 8,
+                        ..RestirDiSettings::default()
+                    }
+                    .with_light_sampler(light_sampler),
+                ),
+                4,
+                9,
+            );
+            s.threads = threads;
+            render(&world, &s, &mut |_| true).expect("render").image
+        };
+        let (a, b) = (image(1), image(2));
+        let (a, b) = (a.rgb().expect("rgb"), b.rgb().expect("rgb"));
+        let same = a
+            .iter()
+            .zip(&b)
+            .all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+        assert!(
+            same,
+            "{light_sampler}: expected bit-identical images for 1 and 2 threads, they differ"
         );
-        s.threads = threads;
-        render(&world, &s, &mut |_| true).expect("render").image
-    };
-    let (a, b) = (image(1), image(2));
-    let (a, b) = (a.rgb().expect("rgb"), b.rgb().expect("rgb"));
-    let same = a
-        .iter()
-        .zip(&b)
-        .all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+}
+
+#[test]
+fn light_tiles_need_a_context_free_light_sampler() {
+    use crate::lights::LightSamplerKind;
+    let tree = RestirDiSettings::default().with_light_sampler(LightSamplerKind::Tree);
     assert!(
-        same,
-        "expected bit-identical images for 1 and 2 threads, they differ"
+        !tree.light_tiles,
+        "with_light_sampler(tree) keeps the tiles"
     );
+    assert!(tree.validate().is_ok());
+    let with_tiles = RestirDiSettings {
+        light_tiles: true,
+        ..tree
+    };
+    let err = with_tiles
+        .validate()
+        .expect_err("tiles with the tree")
+        .to_string();
+    assert!(err.contains("light tiles") && err.contains("tree"), "{err}");
+    let power = RestirDiSettings::default().with_light_sampler(LightSamplerKind::Power);
+    assert_eq!(power, RestirDiSettings::default());
 }
 
 #[test]

@@ -539,24 +539,38 @@ fn furnace_matches_its_closed_form() {
 fn restir_image_is_identical_for_one_and_two_threads() {
     let scene = generate::cornell_box();
     let world = crate::world::World::new(scene.clone()).expect("world");
-    let image = |threads: usize| {
-        let integrator = IntegratorSettings::Restir(RestirSettings::default());
-        let mut s = settings_for(&scene, integrator, 3, 7);
-        s.threads = threads;
-        s.aovs = AovSet::ALL;
-        render(&world, &s, &mut |_| true).expect("render").image
-    };
-    let (one, two) = (image(1), image(2));
-    for (a, b) in one.channels().iter().zip(two.channels()) {
-        assert_eq!(a.name, b.name);
-        assert!(
-            a.data
-                .iter()
-                .zip(&b.data)
-                .all(|(x, y)| x.to_bits() == y.to_bits()),
-            "channel {} differs between 1 and 2 threads",
-            a.name
-        );
+    // The default power sampler, and the light tree, whose masses depend on the shading points
+    // (DI's candidates and the path tracer's NEE inside GI).
+    for light_sampler in [
+        crate::lights::LightSamplerKind::Power,
+        crate::lights::LightSamplerKind::Tree,
+    ] {
+        let image = |threads: usize| {
+            let defaults = RestirSettings::default();
+            let integrator = IntegratorSettings::Restir(RestirSettings {
+                di: defaults.di.with_light_sampler(light_sampler),
+                gi: crate::integrators::RestirGiSettings {
+                    light_sampler,
+                    ..defaults.gi
+                },
+            });
+            let mut s = settings_for(&scene, integrator, 3, 7);
+            s.threads = threads;
+            s.aovs = AovSet::ALL;
+            render(&world, &s, &mut |_| true).expect("render").image
+        };
+        let (one, two) = (image(1), image(2));
+        for (a, b) in one.channels().iter().zip(two.channels()) {
+            assert_eq!(a.name, b.name);
+            assert!(
+                a.data
+                    .iter()
+                    .zip(&b.data)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{light_sampler}: channel {} differs between 1 and 2 threads",
+                a.name
+            );
+        }
     }
 }
 
