@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use super::iteration::{Iterate, View, CAMERA_DIMENSION};
 use crate::embree::{Hit, Ray};
 use crate::film::{Film, FilmSample};
-use crate::lights::{LightSampler, LightSamplerKind};
+use crate::lights::{LightContext, LightSampler, LightSamplerKind};
 use crate::materials::Bsdf;
 use crate::sampling::sampler::Sampler;
 use crate::sampling::warp::power_heuristic;
@@ -130,6 +130,7 @@ impl<'w> PathTracer<'w> {
             mut beta,
             mut prev_pdf_bsdf,
             mut prev_p,
+            mut prev_n,
             hit: mut known_hit,
         } = state;
         if depth > self.settings.max_depth {
@@ -163,7 +164,11 @@ impl<'w> PathTracer<'w> {
                         let weight = if depth == 0 {
                             1.0
                         } else {
-                            let pdf_light = self.sampler.pmf(light)
+                            let prev = LightContext {
+                                p: prev_p,
+                                n: prev_n,
+                            };
+                            let pdf_light = self.sampler.pmf(prev, light)
                                 * world.lights.pdf_li_solid_angle(light, prev_p, &point);
                             power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
                         };
@@ -183,7 +188,8 @@ impl<'w> PathTracer<'w> {
             // Next-event estimation.
             let first_dimension = vertex_dimension(depth);
             rng.start_dimension(first_dimension + vertex_dims::LIGHT_CHOICE);
-            if let Some(chosen) = self.sampler.sample(rng.next_selection()) {
+            let ctx = LightContext::surface(si.p, ng);
+            if let Some(chosen) = self.sampler.sample(ctx, rng.next_selection()) {
                 let u = rng.next_vec2();
                 if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
                     let wi = ls.wi;
@@ -225,6 +231,7 @@ impl<'w> PathTracer<'w> {
             }
             prev_pdf_bsdf = bs.pdf_solid_angle;
             prev_p = si.p;
+            prev_n = Some(ng);
             ray = Ray::new(si.spawn_origin(bs.wi), bs.wi, f32::INFINITY);
 
             // Russian roulette on the throughput.
@@ -255,6 +262,10 @@ pub(crate) struct PathState {
     pub prev_pdf_bsdf: f32,
     /// Where `ray` left from.
     pub prev_p: Vec3,
+    /// The normal of the surface `ray` left from, on the side it left through (with `prev_p`,
+    /// the light sampler's context for the MIS weight of the emission it hits); `None` for a
+    /// camera ray.
+    pub prev_n: Option<Vec3>,
     /// The hit of `ray` when it has been traced already.
     pub hit: Option<Hit>,
 }
@@ -268,6 +279,7 @@ impl PathState {
             beta: Vec3::ONE,
             prev_pdf_bsdf: 0.0,
             prev_p: ray.origin,
+            prev_n: None,
             hit: None,
         }
     }
@@ -406,7 +418,7 @@ pub(crate) mod tests {
         let world = World::new(scene).expect("world");
         let f = 4.0 * view_factor_corner(0.5 * side as f64, 0.5 * side as f64, h as f64);
         let expected = rho as f64 * le as f64 * f;
-        for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+        for kind in LightSamplerKind::ALL {
             let tracer = PathTracer::new(
                 &world,
                 PathSettings {
@@ -521,6 +533,68 @@ pub(crate) mod tests {
                 "{kind}: images differ between 1 and 2 threads"
             );
         }
+    }
+
+    /// The path tracer choosing lights with the light tree converges to the one choosing by
+    /// power at `max_depth` (the tree's context at every vertex, and at the MIS weight of
+    /// emission found by BSDF sampling): the convergence harness's reference
+    /// by power, as many runs and samples with the tree (independent seeds), z-tests over the
+    /// frame and its quadrants with a relative standard error below 0.22% (a 1% bias is at
+    /// least 4.5 σ away). `spp` samples per pixel in each of the reference's and the tree's runs.
+    fn check_tree_converges_to_power(name: &str, scene: Scene, max_depth: u32, spp: u32) {
+        use crate::integrators::convergence::{
+            compare_runs, reference_along, settings_for, Layer, MAX_REL_SE, REF_RUNS,
+        };
+        use crate::integrators::render::{render, IntegratorSettings};
+        let power = PathSettings {
+            max_depth,
+            light_sampler: LightSamplerKind::Power,
+            ..PathSettings::default()
+        };
+        let tree = IntegratorSettings::Path(PathSettings {
+            light_sampler: LightSamplerKind::Tree,
+            ..power.clone()
+        });
+        let camera = scene.cameras[0].clone();
+        let r = reference_along(scene, vec![camera], spp, power, Layer::Radiance);
+        let runs: Vec<Vec<f64>> = (0..REF_RUNS)
+            .map(|seed| {
+                let s = settings_for(&r.scene_for_camera, tree.clone(), spp, 5000 + seed);
+                let image = render(&r.world, &s, &mut |_| true).expect("render").image;
+                Layer::Radiance.luminance(&image)
+            })
+            .collect();
+        let (worst, rel, failures) = compare_runs(&r, &runs, true, MAX_REL_SE);
+        println!(
+            "{name}: tree against power, relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        assert!(
+            failures.is_empty(),
+            "{name}: the path tracer with the light tree is biased:\n{}",
+            failures.join("\n")
+        );
+    }
+
+    #[test]
+    fn tree_converges_to_power_with_many_lights() {
+        // The Cornell box with its light cut into 2048 emitters of two radiances.
+        check_tree_converges_to_power(
+            "2048 lights",
+            crate::integrators::restir_di::tests::cornell_box_with_split_light(5),
+            2,
+            crate::integrators::convergence::REF_SPP / 4,
+        );
+    }
+
+    #[test]
+    fn tree_converges_to_power_with_punctual_lights() {
+        check_tree_converges_to_power(
+            "punctual_lights",
+            crate::scene::generate::punctual_lights(),
+            2,
+            crate::integrators::convergence::REF_SPP / 2,
+        );
     }
 
     /// Furnace: inside a closed box whose walls all emit Le and reflect ρ (Lambertian), the

@@ -14,7 +14,7 @@ use crate::embree::Ray;
 use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::iteration::View;
 use crate::integrators::path::{vertex_dimension, vertex_dims, PathState, PathTracer};
-use crate::lights::LightSampler;
+use crate::lights::{LightContext, LightSampler};
 use crate::sampling::sampler::Sampler;
 use crate::sampling::warp::{
     pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
@@ -128,6 +128,7 @@ fn sample_point(
             beta: Vec3::ONE,
             prev_pdf_bsdf: bs.pdf_solid_angle,
             prev_p: domain.p,
+            prev_n: Some(domain.ng),
             hit: Some(hit),
         };
         let traced = tracer.trace(state, rng, None);
@@ -152,7 +153,8 @@ fn sample_point(
     // reflects the light toward it), or the shift would not be exact.
     let sampler: &dyn LightSampler = tracer.light_sampler();
     rng.start_dimension(vertex_dimension(2) + vertex_dims::LIGHT_CHOICE);
-    if let Some(chosen) = sampler.sample(rng.next_selection()) {
+    let ctx = LightContext::surface(si.p, ng);
+    if let Some(chosen) = sampler.sample(ctx, rng.next_selection()) {
         let u = rng.next_vec2();
         if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
             let cos = ls.wi.dot(ns);
@@ -188,6 +190,7 @@ fn sample_point(
             beta: Vec3::ONE,
             prev_pdf_bsdf: q,
             prev_p: si.p,
+            prev_n: Some(ng),
             hit: None,
         };
         let traced = tracer.trace(state, rng, None);
