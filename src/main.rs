@@ -88,7 +88,7 @@ struct RenderArgs {
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
     /// Where the pixels' uniform numbers come from: sobol (Owen-scrambled Sobol' points) or
-    /// independent [default: sobol].
+    /// independent.
     #[arg(long)]
     sampler: Option<SamplerKind>,
     #[command(flatten)]
@@ -290,6 +290,7 @@ fn render_defaults() -> Vec<(&'static str, String)> {
     let mut table = RestirArgs::library_defaults();
     table.extend(path_defaults());
     table.push(("spp", integrators::DEFAULT_SPP.to_string()));
+    table.push(("sampler", SamplerKind::default().name().to_string()));
     table
 }
 
