@@ -1,11 +1,13 @@
 //! The world: a loaded [`Scene`] made ready to render — its Embree acceleration structure, its
 //! lights, and the per-instance data needed to turn a ray hit into a shading point.
 
+use std::sync::Arc;
+
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
-use crate::embree::{self, Device, Hit, Ray, SceneBuilder, TraceScene};
+use crate::embree::{self, CandidateHit, Device, Hit, HitFilter, Ray, SceneBuilder, TraceScene};
 use crate::lights::{LightPoint, LightSet};
-use crate::scene::Scene;
+use crate::scene::{Mesh, Scene};
 
 /// Errors preparing a scene for rendering.
 #[derive(Debug, thiserror::Error)]
@@ -79,10 +81,70 @@ pub fn offset_origin(p: Vec3, n: Vec3, dir: Vec3) -> Vec3 {
     }
 }
 
+/// The alpha test of one mesh (docs/restir.md §12): a hit is kept when the hit's random number
+/// falls below its material's coverage there, so MASK cut-outs are exact and BLEND surfaces
+/// stop a ray with probability equal to their opacity. Holds the scene it reads from.
+struct AlphaFilter {
+    scene: Arc<Scene>,
+    mesh: usize,
+}
+
+impl HitFilter for AlphaFilter {
+    fn is_opaque(&self, hit: &CandidateHit) -> bool {
+        let Some(mesh) = self.scene.meshes.get(self.mesh) else {
+            return true;
+        };
+        let Some(material) = mesh
+            .material_of_triangle
+            .get(hit.prim as usize)
+            .and_then(|&m| self.scene.materials.get(m as usize))
+        else {
+            return true;
+        };
+        if !material.alpha_mode.has_alpha() {
+            return true;
+        }
+        let uvs = interpolate_uvs(mesh, hit.prim, Vec2::new(hit.u, hit.v));
+        hit.u_random < material.coverage(&self.scene.textures, &uvs)
+    }
+}
+
+/// The texture coordinates `TEXCOORD_0`, `TEXCOORD_1` of triangle `prim` of `mesh` at
+/// barycentrics `bary = (b1, b2)` (zero for a set the mesh lacks or an index out of range).
+pub fn interpolate_uvs(mesh: &Mesh, prim: u32, bary: Vec2) -> [Vec2; 2] {
+    let mut uvs = [Vec2::ZERO; 2];
+    let Some(&[i0, i1, i2]) = mesh.indices.get(prim as usize) else {
+        return uvs;
+    };
+    let b0 = 1.0 - bary.x - bary.y;
+    for (set, uv) in mesh.uvs.iter().zip(uvs.iter_mut()) {
+        if let Some(t) = set {
+            let at = |i: u32| t.get(i as usize).copied().unwrap_or(Vec2::ZERO);
+            *uv = at(i0) * b0 + at(i1) * bary.x + at(i2) * bary.y;
+        }
+    }
+    uvs
+}
+
+/// True when some triangle of `mesh` has a material with an alpha mode (its hits need the
+/// alpha test).
+fn mesh_has_alpha(scene: &Scene, mesh: &Mesh) -> bool {
+    let alpha: Vec<bool> = scene
+        .materials
+        .iter()
+        .map(|m| m.alpha_mode.has_alpha())
+        .collect();
+    alpha.iter().any(|&a| a)
+        && mesh
+            .material_of_triangle
+            .iter()
+            .any(|&m| alpha.get(m as usize).copied().unwrap_or(false))
+}
+
 /// A scene made ready to render.
 pub struct World {
-    /// The scene as loaded.
-    pub scene: Scene,
+    /// The scene as loaded (shared with the alpha tests Embree calls).
+    pub scene: Arc<Scene>,
     /// Emissive triangles and punctual lights.
     pub lights: LightSet,
     /// The acceleration structure.
@@ -92,14 +154,23 @@ pub struct World {
 }
 
 impl World {
-    /// Builds the acceleration structure (each mesh once, instanced) and the light set.
+    /// Builds the acceleration structure (each mesh once, instanced; meshes with alpha
+    /// materials get the alpha test) and the light set.
     pub fn new(scene: Scene) -> Result<World, WorldError> {
+        let scene = Arc::new(scene);
         let device = Device::new()?;
         let embree_version = device.version();
         let mut builder = SceneBuilder::new(&device)?;
         let mut ids = Vec::with_capacity(scene.meshes.len());
-        for mesh in &scene.meshes {
-            ids.push(builder.add_mesh(&mesh.positions, &mesh.indices)?);
+        for (index, mesh) in scene.meshes.iter().enumerate() {
+            let filter: Option<Box<dyn HitFilter>> =
+                mesh_has_alpha(&scene, mesh).then(|| -> Box<dyn HitFilter> {
+                    Box::new(AlphaFilter {
+                        scene: Arc::clone(&scene),
+                        mesh: index,
+                    })
+                });
+            ids.push(builder.add_mesh(&mesh.positions, &mesh.indices, filter)?);
         }
         let mut frames = Vec::with_capacity(scene.instances.len());
         for inst in &scene.instances {
@@ -193,12 +264,7 @@ impl World {
         let p = ray.origin + ray.dir * hit.t;
         let ng_obj = (p1 - p0).cross(p2 - p0);
         let ng = (frame.normal_from_object * ng_obj).normalize_or(Vec3::Z);
-        let mut uvs = [Vec2::ZERO; 2];
-        for (set, uv) in mesh.uvs.iter().zip(uvs.iter_mut()) {
-            if let Some(t) = set {
-                *uv = t[i0] * b0 + t[i1] * b1 + t[i2] * b2;
-            }
-        }
+        let uvs = interpolate_uvs(mesh, hit.prim, Vec2::new(b1, b2));
         let mut ns = match &mesh.normals {
             Some(n) => {
                 (frame.normal_from_object * (n[i0] * b0 + n[i1] * b1 + n[i2] * b2)).normalize_or(ng)
@@ -262,4 +328,253 @@ fn uv_tangent(p: [Vec3; 3], uv: [Vec2; 3], n: Vec3) -> Vec4 {
         }
     }
     n.any_orthonormal_vector().extend(1.0)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::materials::{AlphaMode, Material, Texture, TextureRef};
+    use crate::sampling::Rng;
+    use crate::scene::Instance;
+
+    /// Appends the quad `corner, corner+a, corner+a+b, corner+b` (front face along a×b) with uvs
+    /// (0,0), (1,0), (1,1), (0,1) at those corners: u runs along `a`, v along `b`.
+    pub(crate) fn uv_quad(mesh: &mut Mesh, corner: Vec3, a: Vec3, b: Vec3, material: u32) {
+        let base = mesh.positions.len() as u32;
+        mesh.positions
+            .extend([corner, corner + a, corner + a + b, corner + b]);
+        mesh.uvs[0].get_or_insert_with(Vec::new).extend([
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ]);
+        mesh.indices
+            .extend([[base, base + 1, base + 2], [base, base + 2, base + 3]]);
+        mesh.material_of_triangle.extend([material, material]);
+    }
+
+    /// A scene of one instance of `mesh` with `materials` and `textures`.
+    pub(crate) fn scene_of(mesh: Mesh, materials: Vec<Material>, textures: Vec<Texture>) -> Scene {
+        Scene {
+            meshes: vec![mesh],
+            instances: vec![Instance {
+                mesh: 0,
+                world_from_object: glam::Affine3A::IDENTITY,
+                name: "i".into(),
+            }],
+            materials,
+            textures,
+            ..Scene::default()
+        }
+    }
+
+    /// A material with opacity `alpha` (base colour factor) and the given mode.
+    pub(crate) fn alpha_material(alpha: f32, alpha_mode: AlphaMode) -> Material {
+        Material {
+            base_color: Vec4::new(0.5, 0.5, 0.5, alpha),
+            alpha_mode,
+            ..Material::default()
+        }
+    }
+
+    /// A `w × h` texture, nearest-filtered, whose texel (x, y) has alpha `alpha(x, y)`.
+    pub(crate) fn alpha_texture(w: u32, h: u32, alpha: impl Fn(u32, u32) -> f32) -> Texture {
+        let texels = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| Vec4::new(1.0, 1.0, 1.0, alpha(x, y)))
+            .collect();
+        let mut t = Texture::new("alpha", w, h, texels).expect("texture");
+        t.nearest = true;
+        t
+    }
+
+    /// Fraction of `n` segments from random points at z = 1 to random points at z = -1 (both
+    /// over the unit square around the origin) that `passes` lets through, for a quad stack
+    /// around z = 0.
+    fn transmission(world: &World, n: u32, passes: impl Fn(&World, &Ray) -> bool) -> f64 {
+        let mut rng = Rng::new(17, 3);
+        let mut through = 0u32;
+        for _ in 0..n {
+            let a = (rng.next_vec2() - Vec2::splat(0.5)).extend(1.0);
+            let b = (rng.next_vec2() - Vec2::splat(0.5)).extend(-1.0);
+            let ray = Ray {
+                origin: a,
+                dir: b - a,
+                tnear: 0.0,
+                tfar: 1.0,
+            };
+            if passes(world, &ray) {
+                through += 1;
+            }
+        }
+        f64::from(through) / f64::from(n)
+    }
+
+    /// True when the measured fraction `p` of `n` trials is within 4 binomial standard errors
+    /// of `expected` (two-sided, α ≈ 6e-5).
+    fn within_4_se(p: f64, expected: f64, n: u32) -> bool {
+        let se = (expected * (1.0 - expected) / f64::from(n)).sqrt();
+        (p - expected).abs() < 4.0 * se
+    }
+
+    /// A stack of BLEND quads of the given opacities at z = 0, -0.1, -0.2, ... (each bigger
+    /// than the rays' footprint).
+    fn blend_stack(alphas: &[f32]) -> World {
+        let mut mesh = Mesh::default();
+        let mut materials = Vec::new();
+        for (i, &a) in alphas.iter().enumerate() {
+            let z = -0.1 * i as f32;
+            uv_quad(
+                &mut mesh,
+                Vec3::new(-1.0, -1.0, z),
+                Vec3::X * 2.0,
+                Vec3::Y * 2.0,
+                i as u32,
+            );
+            materials.push(alpha_material(a, AlphaMode::Blend));
+        }
+        World::new(scene_of(mesh, materials, Vec::new())).expect("world")
+    }
+
+    /// BLEND of constant opacity a lets a fraction 1 − a of rays through, for shadow rays
+    /// (occlusion) and closest-hit rays alike; two layers are independent, (1 − a₁)(1 − a₂).
+    /// 400 000 rays: 4 standard errors are below 1% of the transmission. Negative controls: the
+    /// same check rejects a transmission 1% off, and the 0.5 that two layers sharing one random
+    /// number would give.
+    #[test]
+    fn blend_transmits_one_minus_alpha() {
+        let n = 400_000;
+        let shadow = |w: &World, r: &Ray| !w.occluded(r);
+        let closest = |w: &World, r: &Ray| w.intersect(r).is_none();
+        type Passes<'a> = &'a dyn Fn(&World, &Ray) -> bool;
+        let queries: [(&str, Passes); 2] = [("occluded", &shadow), ("intersect", &closest)];
+        for (alphas, expected, wrong) in [
+            (vec![0.3f32], 0.7f64, 0.7 * 1.01),
+            (vec![0.3, 0.5], 0.35, 0.5),
+        ] {
+            let world = blend_stack(&alphas);
+            for (what, passes) in queries {
+                let p = transmission(&world, n, passes);
+                let se = (expected * (1.0 - expected) / f64::from(n)).sqrt();
+                assert!(4.0 * se < 0.01 * expected, "too few rays to catch 1%");
+                assert!(
+                    within_4_se(p, expected, n),
+                    "{what}, alphas {alphas:?}: expected transmission {expected} ± {se:.4}, saw {p}"
+                );
+                assert!(
+                    !within_4_se(p, wrong, n),
+                    "{what}, alphas {alphas:?}: the wrong transmission {wrong} was accepted ({p})"
+                );
+            }
+        }
+        // The same query gives the same answer (deterministic hash).
+        let world = blend_stack(&[0.5]);
+        let ray = Ray::new(Vec3::new(0.1, 0.2, 1.0), Vec3::NEG_Z, f32::INFINITY);
+        let first = world.intersect(&ray);
+        for _ in 0..10 {
+            assert_eq!(world.intersect(&ray), first);
+        }
+    }
+
+    /// MASK: every ray through the quad stops exactly where the texel's alpha reaches the
+    /// cutoff (the checker of known coverage seen per ray), in both queries; with the same
+    /// material made opaque every ray stops (the negative control).
+    #[test]
+    fn mask_cuts_out_the_texture_exactly() {
+        // 4 × 4 texels, alpha (x + y) / 6: texels with x + y ≥ 3 (10 of 16) reach cutoff 0.5.
+        let texture = alpha_texture(4, 4, |x, y| (x + y) as f32 / 6.0);
+        let kept = |uv: Vec2| {
+            let (x, y) = ((uv.x * 4.0) as u32, (uv.y * 4.0) as u32);
+            x + y >= 3
+        };
+        for (mode, opaque_everywhere) in [
+            (AlphaMode::Mask { cutoff: 0.5 }, false),
+            (AlphaMode::Opaque, true),
+        ] {
+            let mut mesh = Mesh::default();
+            // u along +x, v along +y: uv = (x + 1, y + 1) / 2.
+            uv_quad(
+                &mut mesh,
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::X * 2.0,
+                Vec3::Y * 2.0,
+                0,
+            );
+            let material = Material {
+                base_color_texture: Some(TextureRef::new(0)),
+                ..alpha_material(1.0, mode)
+            };
+            let world =
+                World::new(scene_of(mesh, vec![material], vec![texture.clone()])).expect("world");
+            let mut stopped = 0;
+            let (side, n) = (64u32, 64u32 * 64);
+            for j in 0..side {
+                for i in 0..side {
+                    // Texel-interior sample positions (centres of a 64 × 64 grid).
+                    let uv = (Vec2::new(i as f32, j as f32) + 0.5) / side as f32;
+                    let p = 2.0 * uv - Vec2::ONE;
+                    let ray = Ray::new(p.extend(1.0), Vec3::NEG_Z, f32::INFINITY);
+                    let hit = world.intersect(&ray).is_some();
+                    assert_eq!(hit, world.occluded(&ray), "queries disagree at uv {uv}");
+                    assert_eq!(
+                        hit,
+                        opaque_everywhere || kept(uv),
+                        "{mode:?} at uv {uv}: hit {hit}"
+                    );
+                    stopped += u32::from(hit);
+                }
+            }
+            let want = if opaque_everywhere { n } else { n * 10 / 16 };
+            assert_eq!(stopped, want, "{mode:?}: rays stopped");
+        }
+    }
+
+    /// An emitter with alpha: light sampling sees its emission times the coverage (0 on a MASK
+    /// cut-out, the opacity on BLEND), a ray that hits it the full emission.
+    #[test]
+    fn emitters_emit_where_covered() {
+        let texture = alpha_texture(2, 1, |x, _| if x == 0 { 1.0 } else { 0.2 });
+        for (mode, left, right) in [
+            (AlphaMode::Mask { cutoff: 0.5 }, 1.0f32, 0.0f32),
+            (AlphaMode::Blend, 1.0, 0.2),
+            (AlphaMode::Opaque, 1.0, 1.0),
+        ] {
+            let mut mesh = Mesh::default();
+            uv_quad(&mut mesh, Vec3::ZERO, Vec3::X, Vec3::Y, 0);
+            let material = Material {
+                emissive: Vec3::splat(2.0),
+                base_color_texture: Some(TextureRef::new(0)),
+                ..alpha_material(1.0, mode)
+            };
+            let world =
+                World::new(scene_of(mesh, vec![material], vec![texture.clone()])).expect("world");
+            let lights = &world.lights;
+            for (x, want) in [(0.25f32, left), (0.75, right)] {
+                // Triangle 0 is (0,0), (1,0), (1,1): the point (x, 0.1) has b1 = x − 0.1, b2 = 0.1.
+                let light = lights.light_of_hit(0, 0).expect("emitter");
+                let point = lights
+                    .triangle_point(light, Vec2::new(x - 0.1, 0.1))
+                    .expect("point");
+                assert!((point.p - Vec3::new(x, 0.1, 0.0)).length() < 1e-6);
+                let sampled = lights.emission(&world.scene, &point).expect("emission").le;
+                let seen = lights.radiance(&world.scene, &point, Vec3::Z);
+                assert_eq!(
+                    lights.coverage(&world.scene, &point),
+                    want,
+                    "{mode:?} at x {x}"
+                );
+                assert!(
+                    (sampled - Vec3::splat(2.0 * want)).abs().max_element() < 1e-6,
+                    "{mode:?} at x {x}: light-sampled emission {sampled}, expected {}",
+                    2.0 * want
+                );
+                assert_eq!(
+                    seen,
+                    Vec3::splat(2.0),
+                    "{mode:?}: a hit sees the full emission"
+                );
+            }
+        }
+    }
 }

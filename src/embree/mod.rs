@@ -6,8 +6,14 @@
 //! [`Device`] → [`SceneBuilder`] (meshes are built once, each as its own Embree scene, and placed
 //! by instances) → [`SceneBuilder::commit`] → [`TraceScene`], the only type that traces, and the
 //! only one that is `Sync`. Hits name the instance and the triangle; the caller owns the geometry.
+//! A mesh may carry a [`HitFilter`] (alpha cut-outs): Embree then asks it about every hit on
+//! that mesh, for closest-hit and occlusion queries alike; meshes without one cost nothing.
 
+mod filter;
 mod sys;
+
+use filter::FilterSlot;
+pub use filter::{CandidateHit, HitFilter};
 
 use std::ffi::{c_char, c_void, CStr};
 use std::ptr;
@@ -157,6 +163,11 @@ pub struct SceneBuilder {
     device: Device,
     /// One committed Embree scene per mesh.
     meshes: Vec<sys::RTCScene>,
+    /// The hit filters Embree's callbacks call (their addresses are the geometries' user
+    /// pointers); they move into the [`TraceScene`] and outlive its Embree scenes. Boxed so that
+    /// each keeps its address when the vector grows.
+    #[allow(clippy::vec_box)]
+    filters: Vec<Box<FilterSlot>>,
     /// The top-level scene of instances.
     top: sys::RTCScene,
     instances: u32,
@@ -188,17 +199,20 @@ impl SceneBuilder {
         Ok(SceneBuilder {
             device: device.clone(),
             meshes: Vec::new(),
+            filters: Vec::new(),
             top,
             instances: 0,
         })
     }
 
     /// Builds a triangle mesh (object space) once; place it with [`SceneBuilder::add_instance`].
-    /// Indices must be smaller than `positions.len()` (checked).
+    /// Indices must be smaller than `positions.len()` (checked). With a `filter`, every hit on
+    /// the mesh (any instance, any query) is kept only when the filter calls it opaque.
     pub fn add_mesh(
         &mut self,
         positions: &[Vec3],
         indices: &[[u32; 3]],
+        filter: Option<Box<dyn HitFilter>>,
     ) -> Result<MeshId, EmbreeError> {
         if positions.len() >= INVALID_ID as usize || indices.len() >= INVALID_ID as usize {
             return Err(EmbreeError::TooLarge("a mesh"));
@@ -270,6 +284,20 @@ impl SceneBuilder {
                 dst.copy_from_slice(t);
             }
         }
+        if let Some(filter) = filter {
+            let slot = Box::new(FilterSlot(filter));
+            let user = FilterSlot::user_ptr(&slot);
+            self.filters.push(slot);
+            // SAFETY: `geom` is valid; `user` points into a Box kept by this builder and then by
+            // the TraceScene, which releases the Embree scenes before dropping it, so Embree
+            // never calls `filter_hits` with a dangling pointer. Embree 3 and 4 both invoke
+            // geometry filters by default (Embree 4's scene flag concerns argument filters).
+            unsafe {
+                sys::rtcSetGeometryUserData(geom, user);
+                sys::rtcSetGeometryIntersectFilterFunction(geom, Some(filter::filter_hits));
+                sys::rtcSetGeometryOccludedFilterFunction(geom, Some(filter::filter_hits));
+            }
+        }
         // SAFETY: `geom` and `scene` are valid; attaching takes its own reference, so the
         // geometry is released here once.
         unsafe {
@@ -332,10 +360,12 @@ impl SceneBuilder {
         self.device.check("building the scene")?;
         let top = std::mem::replace(&mut self.top, ptr::null_mut());
         let meshes = std::mem::take(&mut self.meshes);
+        let filters = std::mem::take(&mut self.filters);
         Ok(TraceScene {
             _device: self.device.clone(),
             top,
             meshes,
+            _filters: filters,
         })
     }
 }
@@ -391,10 +421,15 @@ pub struct TraceScene {
     _device: Device,
     top: sys::RTCScene,
     meshes: Vec<sys::RTCScene>,
+    /// Called by Embree during traversal; dropped (as a field, after `Drop::drop` has released
+    /// the Embree scenes) last.
+    #[allow(clippy::vec_box)]
+    _filters: Vec<Box<FilterSlot>>,
 }
 
 // SAFETY: a committed RTCScene is immutable here (no method changes it) and Embree documents
-// rtcIntersect*/rtcOccluded* on a committed scene as thread-safe.
+// rtcIntersect*/rtcOccluded* on a committed scene as thread-safe; the hit filters it calls are
+// `Send + Sync` (a bound of `HitFilter`).
 unsafe impl Send for TraceScene {}
 // SAFETY: as above.
 unsafe impl Sync for TraceScene {}
@@ -509,7 +544,7 @@ mod tests {
         let dev = Device::new().expect("device");
         let mut b = SceneBuilder::new(&dev).expect("builder");
         let (p, i) = quad();
-        let m = b.add_mesh(&p, &i).expect("mesh");
+        let m = b.add_mesh(&p, &i, None).expect("mesh");
         b.add_instance(m, &Affine3A::IDENTITY).expect("instance 0");
         b.add_instance(m, &Affine3A::from_translation(Vec3::new(0.0, 0.0, -2.0)))
             .expect("instance 1");
@@ -557,12 +592,89 @@ mod tests {
         assert!(!s.occluded(&Ray::new(o, Vec3::X, f32::INFINITY)));
     }
 
+    /// Keeps hits on triangle 1 only.
+    struct KeepTriangle1;
+
+    impl HitFilter for KeepTriangle1 {
+        fn is_opaque(&self, hit: &CandidateHit) -> bool {
+            assert!((0.0..1.0).contains(&hit.u_random));
+            hit.prim == 1
+        }
+    }
+
+    /// A filter that panics: the panic must not cross into Embree, and the hit is kept.
+    struct Panics;
+
+    impl HitFilter for Panics {
+        fn is_opaque(&self, _: &CandidateHit) -> bool {
+            panic!("a filter that panics")
+        }
+    }
+
+    #[test]
+    fn filters_decide_closest_and_any_hits_through_instances() {
+        let dev = Device::new().expect("device");
+        let mut b = SceneBuilder::new(&dev).expect("builder");
+        let (p, i) = quad();
+        // Triangle 0 is the lower right half (x > y), triangle 1 the upper left.
+        let filtered = b
+            .add_mesh(&p, &i, Some(Box::new(KeepTriangle1)))
+            .expect("mesh");
+        let plain = b.add_mesh(&p, &i, None).expect("mesh");
+        b.add_instance(filtered, &Affine3A::IDENTITY).expect("0");
+        b.add_instance(
+            plain,
+            &Affine3A::from_translation(Vec3::new(0.0, 0.0, -2.0)),
+        )
+        .expect("1");
+        b.add_instance(
+            filtered,
+            &Affine3A::from_translation(Vec3::new(0.0, 0.0, -4.0)),
+        )
+        .expect("2");
+        let s = b.commit().expect("commit");
+        // Over triangle 1 the first quad stops the ray.
+        let h = s
+            .intersect(&Ray::new(
+                Vec3::new(-0.2, 0.2, 5.0),
+                Vec3::NEG_Z,
+                f32::INFINITY,
+            ))
+            .expect("hit");
+        assert_eq!((h.instance, h.prim), (0, 1));
+        // Over triangle 0 the ray passes through the filtered quad and stops at the plain one.
+        let through = Ray::new(Vec3::new(0.2, -0.2, 5.0), Vec3::NEG_Z, f32::INFINITY);
+        let h = s.intersect(&through).expect("hit");
+        assert_eq!((h.instance, h.prim), (1, 0));
+        assert!((h.t - 7.0).abs() < 1e-5, "t = {}", h.t);
+        // Occlusion agrees: the segment down to z = -1 is free over triangle 0, blocked over 1.
+        assert!(!s.occluded(&Ray::new(Vec3::new(0.2, -0.2, 5.0), Vec3::NEG_Z, 6.0)));
+        assert!(s.occluded(&Ray::new(Vec3::new(-0.2, 0.2, 5.0), Vec3::NEG_Z, 6.0)));
+        // Below the plain quad only the filtered copy (instance 2) remains: free over triangle 0.
+        let below = Ray::new(Vec3::new(0.2, -0.2, -3.0), Vec3::NEG_Z, f32::INFINITY);
+        assert_eq!(s.intersect(&below), None);
+        assert!(!s.occluded(&below));
+    }
+
+    #[test]
+    fn a_panicking_filter_keeps_the_hit() {
+        let dev = Device::new().expect("device");
+        let mut b = SceneBuilder::new(&dev).expect("builder");
+        let (p, i) = quad();
+        let m = b.add_mesh(&p, &i, Some(Box::new(Panics))).expect("mesh");
+        b.add_instance(m, &Affine3A::IDENTITY).expect("instance");
+        let s = b.commit().expect("commit");
+        let ray = Ray::new(Vec3::new(0.1, 0.2, 1.0), Vec3::NEG_Z, f32::INFINITY);
+        assert!(s.intersect(&ray).is_some());
+        assert!(s.occluded(&ray));
+    }
+
     #[test]
     fn bad_index_is_an_error() {
         let dev = Device::new().expect("device");
         let mut b = SceneBuilder::new(&dev).expect("builder");
         let (p, _) = quad();
-        assert!(b.add_mesh(&p, &[[0, 1, 7]]).is_err());
+        assert!(b.add_mesh(&p, &[[0, 1, 7]], None).is_err());
     }
 
     #[test]

@@ -13,6 +13,8 @@
 //! - [`render`]: the render loop, which runs any of them; nothing below depends on it.
 
 #[cfg(test)]
+mod alpha_tests;
+#[cfg(test)]
 pub(crate) mod convergence;
 pub(crate) mod domain;
 pub mod gbuffer;

@@ -335,7 +335,7 @@ pub(crate) mod tests {
     }
 
     /// Mean and standard error of `n` one-path estimates (luminance-free: the green channel).
-    fn estimate(tracer: &PathTracer, ray: Ray, n: u32, seed: u64) -> (f64, f64) {
+    pub(crate) fn estimate(tracer: &PathTracer, ray: Ray, n: u32, seed: u64) -> (f64, f64) {
         let (mut s, mut s2) = (0.0f64, 0.0f64);
         for i in 0..n {
             let mut rng = Rng::for_key(seed, &[i as u64]);
@@ -350,7 +350,7 @@ pub(crate) mod tests {
 
     /// View factor from a differential area to a parallel rectangle `a × b` at height `h` whose
     /// corner lies on the area's normal (Howell's catalogue, configuration B-3).
-    fn view_factor_corner(a: f64, b: f64, h: f64) -> f64 {
+    pub(crate) fn view_factor_corner(a: f64, b: f64, h: f64) -> f64 {
         let (x, y) = (a / h, b / h);
         let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
         (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)

@@ -410,19 +410,31 @@ impl LightSet {
         })
     }
 
-    /// Emitted radiance `L_e(x → toward)` at the triangle light point `point`, toward the
-    /// direction `toward` (any length): the material's emission at the interpolated uvs, from
-    /// the front face only unless the material is double-sided. Zero for punctual lights (a
-    /// delta light has no radiance; see [`Self::li`]) and for indices out of range.
+    /// Emitted radiance `L_e(x → toward)` seen by a ray that hit the triangle light point
+    /// `point` (and so passed its alpha test), toward the direction `toward` (any length): the
+    /// material's emission at the interpolated uvs, from the front face only unless the material
+    /// is double-sided. Zero for punctual lights (a delta light has no radiance; see
+    /// [`Self::li`]) and for indices out of range.
     pub fn radiance(&self, scene: &Scene, point: &LightPoint, toward: Vec3) -> Vec3 {
-        self.emission(scene, point)
+        self.surface_emission(scene, point)
             .map_or(Vec3::ZERO, |e| e.toward(point.n, toward))
     }
 
-    /// The emission of the triangle light point `point` before the choice of a side (see
-    /// [`TriangleEmission::toward`]); `None` for punctual lights and indices out of range.
-    /// [`Self::radiance`] is this followed by `toward`, so both always agree.
+    /// The emission of the triangle light point `point` for light sampling, before the choice
+    /// of a side (see [`TriangleEmission::toward`]): [`Self::radiance`]'s emission times the
+    /// point's [`Self::coverage`], so that a sampled point of an emitter with alpha counts with
+    /// the probability that a ray would meet it (0 on a MASK cut-out, the opacity on BLEND;
+    /// docs/restir.md §12). `None` for punctual lights and indices out of range.
     pub fn emission(&self, scene: &Scene, point: &LightPoint) -> Option<TriangleEmission> {
+        let mut e = self.surface_emission(scene, point)?;
+        if e.le != Vec3::ZERO {
+            e.le *= self.coverage(scene, point);
+        }
+        Some(e)
+    }
+
+    /// The emission a ray that hits `point` sees (no alpha weighting).
+    fn surface_emission(&self, scene: &Scene, point: &LightPoint) -> Option<TriangleEmission> {
         let tri = self.triangle(point.light)?;
         let material = scene.materials.get(tri.material as usize)?;
         let uv = tri.uv_at(point.bary);
@@ -430,6 +442,30 @@ impl LightSet {
             le: material.emission(&scene.textures, &[uv, uv]),
             double_sided: material.double_sided,
         })
+    }
+
+    /// The probability that a ray reaching the triangle light point `point` is stopped there
+    /// (the material's [`crate::materials::Material::coverage`] at the point's uvs): 1 without
+    /// alpha, and for punctual lights and indices out of range.
+    pub fn coverage(&self, scene: &Scene, point: &LightPoint) -> f32 {
+        let Some(tri) = self.triangle(point.light) else {
+            return 1.0;
+        };
+        let Some(material) = scene.materials.get(tri.material as usize) else {
+            return 1.0;
+        };
+        if !material.alpha_mode.has_alpha() {
+            return 1.0;
+        }
+        let Some(mesh) = scene
+            .instances
+            .get(tri.instance as usize)
+            .and_then(|i| scene.meshes.get(i.mesh as usize))
+        else {
+            return 1.0;
+        };
+        let uvs = crate::world::interpolate_uvs(mesh, tri.prim, point.bary);
+        material.coverage(&scene.textures, &uvs)
     }
 
     /// Light arriving at the receiver `q` from `point` (unshadowed): for triangles the radiance

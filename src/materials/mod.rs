@@ -17,7 +17,8 @@ use glam::{Vec2, Vec3, Vec4};
 pub struct SurfaceParams {
     /// Linear base colour (diffuse albedo of the dielectric, F0 of the metal), in [0, 1].
     pub base_color: Vec3,
-    /// Opacity: glTF base colour alpha (kept for alpha modes; not yet used in shading).
+    /// Opacity: glTF base colour alpha (factor × texture alpha, in [0, 1]); how it shapes the
+    /// surface is the material's [`AlphaMode`] (see [`Material::coverage`]).
     pub opacity: f32,
     /// Metalness in [0, 1].
     pub metallic: f32,
@@ -41,6 +42,32 @@ impl Default for SurfaceParams {
             specular: 1.0,
             specular_color: Vec3::ONE,
         }
+    }
+}
+
+/// How a material's opacity shapes its surface (glTF `alphaMode`; docs/restir.md §12).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum AlphaMode {
+    /// The surface is everywhere solid; opacity is ignored.
+    #[default]
+    Opaque,
+    /// The surface exists where opacity ≥ `cutoff` and is cut away elsewhere.
+    Mask {
+        /// glTF `alphaCutoff`: finite and ≥ 0 (a value above 1 cuts the whole surface away).
+        cutoff: f32,
+    },
+    /// Stochastic transparency: each ray meets the surface with probability `opacity` and
+    /// passes through it otherwise.
+    Blend,
+}
+
+impl AlphaMode {
+    /// glTF's default `alphaCutoff` for `MASK` when the file gives none.
+    pub const DEFAULT_CUTOFF: f32 = 0.5;
+
+    /// True for every mode but `Opaque`: surfaces of such a material need an any-hit test.
+    pub fn has_alpha(self) -> bool {
+        self != AlphaMode::Opaque
     }
 }
 
@@ -77,6 +104,8 @@ pub struct Material {
     pub specular_color_texture: Option<TextureRef>,
     /// `doubleSided`: back faces shade (and emit) like front faces.
     pub double_sided: bool,
+    /// `alphaMode` with its `alphaCutoff`.
+    pub alpha_mode: AlphaMode,
 }
 
 impl Default for Material {
@@ -98,6 +127,7 @@ impl Default for Material {
             specular_color: Vec3::ONE,
             specular_color_texture: None,
             double_sided: false,
+            alpha_mode: AlphaMode::Opaque,
         }
     }
 }
@@ -120,6 +150,7 @@ impl Material {
             base_color *= srgb_to_linear_vec3(t.truncate());
             opacity *= t.w;
         }
+        let opacity = unit_interval(opacity);
         let (mut metallic, mut roughness) = (self.metallic, self.roughness);
         if let Some(t) = lookup(&self.metallic_roughness_texture) {
             roughness *= t.y;
@@ -133,15 +164,44 @@ impl Material {
         if let Some(t) = lookup(&self.specular_color_texture) {
             specular_color *= srgb_to_linear_vec3(t.truncate());
         }
-        // NaN (from a malformed file) maps to 0.
-        let unit = |x: f32| if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
+        let unit = unit_interval;
         SurfaceParams {
             base_color: base_color.max(Vec3::ZERO).min(Vec3::ONE),
-            opacity: unit(opacity),
+            opacity,
             metallic: unit(metallic),
             roughness: unit(roughness),
             specular: unit(specular),
             specular_color: specular_color.max(Vec3::ZERO),
+        }
+    }
+
+    /// Opacity at a hit with texture coordinates `uvs`: `baseColorFactor` alpha times the
+    /// `baseColorTexture` alpha (stored linear), clamped to [0, 1] (NaN to 0). The same value as
+    /// [`SurfaceParams::opacity`] from [`Self::resolve`], without the other look-ups.
+    pub fn opacity(&self, textures: &[Texture], uvs: &[Vec2; 2]) -> f32 {
+        let texture = self
+            .base_color_texture
+            .as_ref()
+            .and_then(|r| r.evaluate(textures, uvs))
+            .map_or(1.0, |t| t.w);
+        unit_interval(self.base_color.w * texture)
+    }
+
+    /// Coverage at a hit: the probability that a ray meeting the surface there is stopped by it.
+    /// 1 for `Opaque`; for `Mask`, 1 where opacity ≥ cutoff and 0 elsewhere; for `Blend`, the
+    /// opacity. A hit is kept when a uniform number in [0, 1) falls below it, so `Opaque` and
+    /// `Mask` hits are decided whatever the number.
+    pub fn coverage(&self, textures: &[Texture], uvs: &[Vec2; 2]) -> f32 {
+        match self.alpha_mode {
+            AlphaMode::Opaque => 1.0,
+            AlphaMode::Mask { cutoff } => {
+                if self.opacity(textures, uvs) >= cutoff {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            AlphaMode::Blend => self.opacity(textures, uvs),
         }
     }
 
@@ -221,6 +281,16 @@ impl Material {
             Some(texture) => self.emissive * texture.average_srgb_decoded(),
             None => self.emissive,
         }
+    }
+}
+
+/// `x` clamped to [0, 1], NaN (from a malformed file) to 0.
+#[inline]
+fn unit_interval(x: f32) -> f32 {
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(0.0, 1.0)
     }
 }
 

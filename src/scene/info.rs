@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 
 use super::{PunctualKind, Scene};
+use crate::materials::AlphaMode;
 
 /// Number of world triangles whose material emits (instances counted as often as placed).
 pub fn emissive_world_triangle_count(scene: &Scene) -> usize {
@@ -28,8 +29,37 @@ pub fn emissive_world_triangle_count(scene: &Scene) -> usize {
         .sum()
 }
 
+/// The materials with an alpha mode, as one report line: how many, by mode, with their names
+/// (and each MASK cutoff).
+fn alpha_line(scene: &Scene) -> String {
+    let (mut mask, mut blend) = (0usize, 0usize);
+    let mut names = Vec::new();
+    for m in &scene.materials {
+        match m.alpha_mode {
+            AlphaMode::Opaque => continue,
+            AlphaMode::Mask { cutoff } => {
+                mask += 1;
+                names.push(format!("\"{}\" mask {cutoff}", m.name));
+            }
+            AlphaMode::Blend => {
+                blend += 1;
+                names.push(format!("\"{}\" blend", m.name));
+            }
+        }
+    }
+    let mut line = format!(
+        "alpha materials: {} (mask {mask}, blend {blend})",
+        mask + blend
+    );
+    if !names.is_empty() {
+        let _ = write!(line, ": {}", names.join(", "));
+    }
+    line
+}
+
 /// A multi-line report on `scene` (loaded from `label`): counts of meshes, instances, world
-/// triangles (all and emissive), punctual lights by kind, materials, textures and cameras (with
+/// triangles (all and emissive), punctual lights by kind, materials (and those with alpha, by
+/// mode), textures and cameras (with
 /// their names), the world bounds, and every warning from loading ("problems: none" if there
 /// were none). Ends with a newline.
 pub fn report(scene: &Scene, label: &str) -> String {
@@ -58,6 +88,7 @@ pub fn report(scene: &Scene, label: &str) -> String {
         scene.lights.len()
     );
     let _ = writeln!(out, "materials: {}", scene.materials.len());
+    let _ = writeln!(out, "{}", alpha_line(scene));
     let _ = writeln!(out, "textures: {}", scene.textures.len());
     if scene.cameras.is_empty() {
         let _ = writeln!(out, "cameras: 0 (a framing camera will be made)");
@@ -121,6 +152,7 @@ mod tests {
             "emissive world triangles: 1",
             "punctual lights: 3 (point 1, spot 1, directional 1)",
             "materials: 3",
+            "alpha materials: 0 (mask 0, blend 0)",
             "textures: 1",
             "cameras: 1 (\"MainCam\")",
             "problems found (2):",
@@ -131,6 +163,31 @@ mod tests {
                 "expected the line {line:?} in the report:\n{text}"
             );
         }
+    }
+
+    #[test]
+    fn report_lists_alpha_materials_by_mode() {
+        let material = |name: &str, alpha_mode| crate::materials::Material {
+            name: name.to_string(),
+            alpha_mode,
+            ..crate::materials::Material::default()
+        };
+        let scene = Scene {
+            materials: vec![
+                material("leaf", AlphaMode::Mask { cutoff: 0.25 }),
+                material("wall", AlphaMode::Opaque),
+                material("glass", AlphaMode::Blend),
+                material("fence", AlphaMode::Mask { cutoff: 0.5 }),
+            ],
+            ..Scene::default()
+        };
+        let text = report(&scene, "alpha");
+        let line = "alpha materials: 3 (mask 2, blend 1): \"leaf\" mask 0.25, \"glass\" blend, \
+                    \"fence\" mask 0.5";
+        assert!(
+            text.lines().any(|l| l == line),
+            "expected the line {line:?} in the report:\n{text}"
+        );
     }
 
     #[test]

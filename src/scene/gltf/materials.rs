@@ -12,7 +12,7 @@ use glam::{Affine2, Mat2, Vec2, Vec3, Vec4};
 use super::buffers::decode_data_uri;
 use super::{check_range, data_err, io_text, problem, Kind, Loader, Res};
 use super::{MAX_TEXTURE_SIDE, MAX_TEXTURE_TEXELS};
-use crate::materials::{Material, Texture, TextureRef, WrapMode};
+use crate::materials::{AlphaMode, Material, Texture, TextureRef, WrapMode};
 
 /// KHR_texture_transform as an affine map: uv' = T · R · S · uv, with the extension's rotation
 /// matrix R = [[cos r, sin r], [−sin r, cos r]] (rows), i.e. a positive rotation turns the
@@ -204,6 +204,26 @@ impl Loader<'_> {
         )
     }
 
+    /// `alphaMode` and `alphaCutoff` (glTF default 0.5). The cutoff must be finite and ≥ 0 (the
+    /// schema's minimum); one above 1 is valid but cuts the whole surface away, which is
+    /// reported as a warning. A cutoff given with another mode is ignored, as the spec says.
+    fn alpha_mode(&self, what: &str, m: &gltf::Material) -> Res<AlphaMode> {
+        Ok(match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+            gltf::material::AlphaMode::Mask => {
+                let cutoff = m.alpha_cutoff().unwrap_or(AlphaMode::DEFAULT_CUTOFF);
+                check_range(what, "alphaCutoff", &[cutoff], 0.0, f32::INFINITY)?;
+                if cutoff > 1.0 {
+                    self.warn(format!(
+                        "{what}: alphaCutoff {cutoff} is above 1, so the whole surface is cut away"
+                    ));
+                }
+                AlphaMode::Mask { cutoff }
+            }
+        })
+    }
+
     pub(super) fn convert_material(&self, m: &gltf::Material) -> Res<Material> {
         let index = m.index().unwrap_or(0);
         let name = m
@@ -228,12 +248,7 @@ impl Loader<'_> {
         if !emissive.is_finite() {
             return Err(data_err(format!("{what}: emissive radiance overflows")));
         }
-        if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
-            self.warn(format!(
-                "{what}: alphaMode {:?} is not supported; rendered opaque",
-                m.alpha_mode()
-            ));
-        }
+        let alpha_mode = self.alpha_mode(&what, m)?;
         let (normal_texture, normal_scale) = match m.normal_texture() {
             Some(nt) => {
                 check_range(
@@ -275,6 +290,7 @@ impl Loader<'_> {
             normal_texture,
             normal_scale,
             double_sided: m.double_sided(),
+            alpha_mode,
             ..Material::default()
         };
         if let Some(spec) = m.specular() {
@@ -408,6 +424,70 @@ mod tests {
         assert_eq!(m.emissive, Vec3::ONE, "the factor stays");
         assert_eq!(m.base_color_texture.as_ref().map(|t| t.texture), Some(0));
         assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+    }
+
+    /// One material with the given JSON members on the test triangle.
+    fn with_material(members: &str) -> Result<crate::scene::Scene, LoadError> {
+        let sep = if members.is_empty() { "" } else { "," };
+        let extra = format!(r#","materials":[{{"name":"m"{sep}{members}}}]"#);
+        load_from_slice(&triangle_doc(&[""], &extra), None, "alpha.gltf")
+    }
+
+    #[test]
+    fn alpha_mode_and_cutoff_are_read() {
+        for (members, want) in [
+            ("", AlphaMode::Opaque),
+            (
+                r#""alphaMode":"OPAQUE","alphaCutoff":0.9"#,
+                AlphaMode::Opaque,
+            ),
+            (r#""alphaMode":"MASK""#, AlphaMode::Mask { cutoff: 0.5 }),
+            (
+                r#""alphaMode":"MASK","alphaCutoff":0.25"#,
+                AlphaMode::Mask { cutoff: 0.25 },
+            ),
+            (
+                r#""alphaMode":"MASK","alphaCutoff":0"#,
+                AlphaMode::Mask { cutoff: 0.0 },
+            ),
+            (r#""alphaMode":"BLEND""#, AlphaMode::Blend),
+        ] {
+            let s = with_material(members).unwrap_or_else(|e| panic!("{members}: {e}"));
+            assert_eq!(s.materials[0].alpha_mode, want, "{members}");
+            assert!(s.warnings.is_empty(), "{members}: {:?}", s.warnings);
+        }
+    }
+
+    #[test]
+    fn hostile_alpha_cutoffs_are_errors_or_warnings() {
+        // Negative (below the schema's minimum) and overflowing to infinity: clear errors.
+        for cutoff in ["-0.5", "1e39", "-1e39"] {
+            let members = format!(r#""alphaMode":"MASK","alphaCutoff":{cutoff}"#);
+            match with_material(&members) {
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(
+                        text.contains("alphaCutoff") && text.contains("material 0 \"m\""),
+                        "{cutoff}: {text}"
+                    );
+                }
+                Ok(s) => panic!("{cutoff}: accepted as {:?}", s.materials[0].alpha_mode),
+            }
+        }
+        // Not a number at all: the glTF parser refuses the file (`null` reads as absent).
+        for cutoff in ["\"half\"", "NaN", "[0.5]"] {
+            let members = format!(r#""alphaMode":"MASK","alphaCutoff":{cutoff}"#);
+            assert!(with_material(&members).is_err(), "{cutoff} accepted");
+        }
+        assert!(with_material(r#""alphaMode":"CUTOUT""#).is_err());
+        // Above 1 is valid glTF but cuts everything away: loaded, with a warning.
+        let s = with_material(r#""alphaMode":"MASK","alphaCutoff":2.5"#).expect("loads");
+        assert_eq!(s.materials[0].alpha_mode, AlphaMode::Mask { cutoff: 2.5 });
+        assert!(
+            s.warnings.len() == 1 && s.warnings[0].contains("alphaCutoff 2.5 is above 1"),
+            "{:?}",
+            s.warnings
+        );
     }
 
     #[test]

@@ -5,7 +5,7 @@ use glam::{Affine2, Vec2, Vec3};
 use gltf::json;
 
 use super::{Document, WriteError};
-use crate::materials::{Material, TextureRef};
+use crate::materials::{AlphaMode, Material, TextureRef};
 
 impl Document {
     /// A texture reference, with KHR_texture_transform unless the transform is the identity.
@@ -107,6 +107,19 @@ impl Document {
                 }),
             }
         });
+        let (alpha_mode, alpha_cutoff) = match m.alpha_mode {
+            AlphaMode::Opaque => (json::material::AlphaMode::Opaque, None),
+            AlphaMode::Mask { cutoff } if !(cutoff.is_finite() && cutoff >= 0.0) => {
+                return Err(WriteError::InvalidScene(format!(
+                    "material \"{name}\": alphaCutoff {cutoff} is not a finite number ≥ 0"
+                )))
+            }
+            AlphaMode::Mask { cutoff } => (
+                json::material::AlphaMode::Mask,
+                Some(json::material::AlphaCutoff(cutoff)),
+            ),
+            AlphaMode::Blend => (json::material::AlphaMode::Blend, None),
+        };
         Ok(json::Material {
             name: Some(m.name.clone()),
             pbr_metallic_roughness: json::material::PbrMetallicRoughness {
@@ -122,6 +135,8 @@ impl Document {
             emissive_texture: self.opt_info(&m.emissive_texture, name)?,
             emissive_factor: EmissiveFactor(emissive_factor.to_array()),
             double_sided: m.double_sided,
+            alpha_mode: json::validation::Checked::Valid(alpha_mode),
+            alpha_cutoff,
             extensions,
             ..Default::default()
         })

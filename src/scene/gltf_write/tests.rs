@@ -4,7 +4,7 @@
 use glam::{Affine2, Affine3A, Mat4, Vec2, Vec3, Vec4, Vec4Swizzles};
 
 use super::*;
-use crate::materials::{Texture, WrapMode};
+use crate::materials::{AlphaMode, Texture, WrapMode};
 use crate::scene::gltf::load;
 use crate::scene::{Instance, Mesh};
 
@@ -154,6 +154,7 @@ fn assert_same_scene(what: &str, expected: &Scene, loaded: &Scene) {
             && e.specular == l.specular
             && e.specular_color == l.specular_color
             && e.double_sided == l.double_sided
+            && e.alpha_mode == l.alpha_mode
             && same_ref(&e.base_color_texture, &l.base_color_texture)
             && same_ref(&e.metallic_roughness_texture, &l.metallic_roughness_texture)
             && same_ref(&e.emissive_texture, &l.emissive_texture)
@@ -246,7 +247,7 @@ fn every_generator_round_trips_through_glb() {
 
 /// A scene that uses what the generators do not: tangents, a second uv set, texture
 /// transforms (also on the normal texture), a 16-bit texture, specular colour, double-sided
-/// and dim emitters, an empty-name path component.
+/// and dim emitters, an empty-name path component, alpha modes (MASK with a cutoff, BLEND).
 fn feature_scene() -> Scene {
     let mut scene = generate::textured_emitter();
     let gradient = Texture {
@@ -277,6 +278,8 @@ fn feature_scene() -> Scene {
     floor.specular_texture = Some(TextureRef::new(1));
     floor.double_sided = true;
     floor.emissive = Vec3::new(0.25, 0.5, 0.0);
+    floor.alpha_mode = AlphaMode::Mask { cutoff: 0.375 };
+    scene.materials[1].alpha_mode = AlphaMode::Blend;
     let mesh = &mut scene.meshes[0];
     let n = mesh.positions.len();
     mesh.tangents = Some(
@@ -364,6 +367,8 @@ fn inconsistent_scenes_are_errors_not_panics() {
     if let Some(n) = bad_normals.meshes[1].normals.as_mut() {
         n.pop();
     }
+    let mut nan_cutoff = generate::cornell_box();
+    nan_cutoff.materials[0].alpha_mode = AlphaMode::Mask { cutoff: f32::NAN };
     let mut shear = generate::textured_emitter();
     if let Some(r) = shear.materials[1].emissive_texture.as_mut() {
         r.transform = Affine2::from_cols_array(&[1.0, 0.0, 0.5, 1.0, 0.0, 0.0]);
@@ -375,6 +380,7 @@ fn inconsistent_scenes_are_errors_not_panics() {
         ("texture", bad_texture),
         ("normals", bad_normals),
         ("shear", shear),
+        ("alphaCutoff", nan_cutoff),
     ] {
         match write_gltf(&scene, &path) {
             Err(WriteError::InvalidScene(_)) => {}
