@@ -220,6 +220,69 @@ fn check_scene(name: &str, scene: Scene) {
     );
 }
 
+/// A large BLEND emitter (opacity 0.5) just above a diffuse floor, where BSDF candidates carry
+/// much of the weight: light candidates carry emission × opacity, BSDF candidates reach the
+/// emitter with probability 0.5 and their density says so (docs/restir.md §12). With BSDF
+/// candidates (the defaults, and two of them) ReSTIR DI agrees with the path tracer. Leaving the
+/// opacity out of `pdf_bsdf_area` fails this test (measured: frame −1.1% at z = −18 with the
+/// defaults, −2.1% at z = −43 with two candidates).
+#[test]
+fn converges_to_the_path_tracer_with_a_blend_emitter() {
+    use crate::integrators::path::tests::{lambert, one_instance, quad};
+    let mut mesh = crate::scene::Mesh::default();
+    quad(
+        &mut mesh,
+        Vec3::new(-5.0, -5.0, 0.0),
+        Vec3::X * 10.0,
+        Vec3::Y * 10.0,
+        0,
+    );
+    quad(
+        &mut mesh,
+        Vec3::new(-1.0, -1.0, 1.0),
+        Vec3::Y * 2.0,
+        Vec3::X * 2.0,
+        1,
+    );
+    let emitter = crate::materials::Material {
+        base_color: glam::Vec4::new(0.0, 0.0, 0.0, 0.5),
+        alpha_mode: crate::materials::AlphaMode::Blend,
+        ..lambert(0.0, 1.0)
+    };
+    let mut scene = one_instance(mesh, vec![lambert(0.7, 0.0), emitter]);
+    scene.cameras.push(Camera {
+        name: "down".into(),
+        world_from_camera: glam::Affine3A::from_translation(Vec3::new(0.0, 0.0, 0.9)),
+        yfov: 1.0,
+    });
+    let r = reference(scene, REF_SPP);
+    let configs = [
+        ("defaults", RestirDiSettings::default(), ITERATIONS),
+        (
+            "2 BSDF candidates, radius 3",
+            RestirDiSettings {
+                bsdf_candidates: 2,
+                radius: 3.0,
+                ..RestirDiSettings::default()
+            },
+            2 * ITERATIONS,
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (label, rs, iterations) in configs {
+        let (worst, rel, f) = compare(&r, &rs, iterations, MisFault::None);
+        println!(
+            "blend emitter / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        failures.extend(
+            f.into_iter()
+                .map(|f| format!("blend emitter / {label}: {f}")),
+        );
+    }
+    assert!(failures.is_empty(), "biased:\n{}", failures.join("\n"));
+}
+
 #[test]
 fn converges_to_the_path_tracer_with_hard_shadows() {
     check_scene("cornell_box", generate::cornell_box());
