@@ -51,7 +51,7 @@ fn assert_one_line_error(out: &Output, needles: &[&str]) {
 fn bad_scenes_give_one_error_line_and_exit_2() {
     let dir = out_dir("bad_scenes");
     let out = dir.join("x.exr").display().to_string();
-    let cases: [(&str, &[&str]); 5] = [
+    let cases: [(&str, &[&str]); 6] = [
         ("bad/truncated.glb", &["truncated.glb", "truncated"]),
         (
             "bad/accessor_out_of_range.gltf",
@@ -68,6 +68,10 @@ fn bad_scenes_give_one_error_line_and_exit_2() {
         (
             "bad/zero_area_emitter.gltf",
             &["zero_area_emitter.gltf", "zero area"],
+        ),
+        (
+            "bad/negative_alpha_cutoff.gltf",
+            &["negative_alpha_cutoff.gltf", "alphaCutoff", "-0.5"],
         ),
     ];
     for (file, needles) in cases {
@@ -283,4 +287,48 @@ fn generate_test_scenes_writes_the_checked_in_files() {
         file.to_str().unwrap(),
     ]);
     assert_one_line_error(&r, &["cornell_box.gltf"]);
+}
+
+/// `restir info` reports the alpha materials of a scene, and such a scene renders.
+#[test]
+fn info_reports_alpha_materials() {
+    let dir = out_dir("alpha_info");
+    let scene = dir.join("leaves.gltf");
+    // Two triangles, one MASK (cutoff 0.3) and one BLEND material, and an emitter.
+    let json = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1,2]}],
+        "nodes":[{"mesh":0},{"mesh":1},{"mesh":2,"translation":[0,0,2]}],
+        "meshes":[{"name":"Leaf","primitives":[{"attributes":{"POSITION":0},"material":0}]},
+                  {"name":"Glass","primitives":[{"attributes":{"POSITION":0},"material":1}]},
+                  {"name":"Lamp","primitives":[{"attributes":{"POSITION":0},"material":2}]}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3",
+                      "min":[0,0,0],"max":[1,1,0]}],
+        "bufferViews":[{"buffer":0,"byteLength":36}],
+        "buffers":[{"byteLength":36,
+          "uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA"}],
+        "materials":[
+          {"name":"leaf","alphaMode":"MASK","alphaCutoff":0.3,
+           "pbrMetallicRoughness":{"baseColorFactor":[0.2,0.6,0.1,0.5]}},
+          {"name":"glass","alphaMode":"BLEND",
+           "pbrMetallicRoughness":{"baseColorFactor":[1,1,1,0.25]}},
+          {"name":"lamp","emissiveFactor":[1,1,1],"doubleSided":true}]}"#;
+    std::fs::write(&scene, json).expect("write the scene");
+    let path = scene.display().to_string();
+    let info = restir(&["info", &path]);
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        info.status.success(),
+        "{}",
+        String::from_utf8_lossy(&info.stderr)
+    );
+    let line = "alpha materials: 2 (mask 1, blend 1): \"leaf\" mask 0.3, \"glass\" blend";
+    assert!(
+        text.lines().any(|l| l == line),
+        "expected {line:?} in:\n{text}"
+    );
+    assert!(text.contains("problems: none"), "{text}");
+    let out = dir.join("leaves.exr").display().to_string();
+    let r = restir(&[
+        "render", &path, "-o", &out, "--width", "8", "--height", "8", "--spp", "2",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
 }

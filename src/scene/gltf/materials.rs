@@ -491,6 +491,14 @@ mod tests {
     }
 
     #[test]
+    fn negative_alpha_cutoff_fixture_is_refused() {
+        expect_error(
+            "negative_alpha_cutoff.gltf",
+            &["material 0 \"Leaf\": alphaCutoff [-0.5] is outside [0, ∞)"],
+        );
+    }
+
+    #[test]
     fn missing_texture_is_refused() {
         let e = expect_error(
             "missing_texture.gltf",
