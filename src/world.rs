@@ -126,19 +126,12 @@ pub fn interpolate_uvs(mesh: &Mesh, prim: u32, bary: Vec2) -> [Vec2; 2] {
     uvs
 }
 
-/// True when some triangle of `mesh` has a material with an alpha mode (its hits need the
-/// alpha test).
-fn mesh_has_alpha(scene: &Scene, mesh: &Mesh) -> bool {
-    let alpha: Vec<bool> = scene
-        .materials
+/// True when some triangle of `mesh` has a material whose entry in `alpha` (one per material:
+/// has an alpha mode) is set: its hits need the alpha test.
+fn mesh_has_alpha(alpha: &[bool], mesh: &Mesh) -> bool {
+    mesh.material_of_triangle
         .iter()
-        .map(|m| m.alpha_mode.has_alpha())
-        .collect();
-    alpha.iter().any(|&a| a)
-        && mesh
-            .material_of_triangle
-            .iter()
-            .any(|&m| alpha.get(m as usize).copied().unwrap_or(false))
+        .any(|&m| alpha.get(m as usize).copied().unwrap_or(false))
 }
 
 /// A scene made ready to render.
@@ -161,10 +154,16 @@ impl World {
         let device = Device::new()?;
         let embree_version = device.version();
         let mut builder = SceneBuilder::new(&device)?;
+        let alpha: Vec<bool> = scene
+            .materials
+            .iter()
+            .map(|m| m.alpha_mode.has_alpha())
+            .collect();
+        let any_alpha = alpha.iter().any(|&a| a);
         let mut ids = Vec::with_capacity(scene.meshes.len());
         for (index, mesh) in scene.meshes.iter().enumerate() {
-            let filter: Option<Box<dyn HitFilter>> =
-                mesh_has_alpha(&scene, mesh).then(|| -> Box<dyn HitFilter> {
+            let filter: Option<Box<dyn HitFilter>> = (any_alpha && mesh_has_alpha(&alpha, mesh))
+                .then(|| -> Box<dyn HitFilter> {
                     Box::new(AlphaFilter {
                         scene: Arc::clone(&scene),
                         mesh: index,
