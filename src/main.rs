@@ -13,6 +13,7 @@ use restir::integrators::{
     RestirGiSettings, RestirSettings,
 };
 use restir::lights::LightSamplerKind;
+use restir::sampling::sampler::SamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
 
@@ -82,9 +83,14 @@ struct RenderArgs {
     /// Longest path in bounces (1 = direct lighting only).
     #[arg(long)]
     max_depth: Option<u32>,
-    /// How lights are chosen for next-event estimation: uniform or power.
+    /// How lights are chosen for next-event estimation and ReSTIR's light candidates: uniform,
+    /// power, or tree (a light BVH choosing by importance at the shading point).
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
+    /// Where the pixels' uniform numbers come from: sobol (Owen-scrambled Sobol' points) or
+    /// independent [default: sobol].
+    #[arg(long)]
+    sampler: Option<SamplerKind>,
     #[command(flatten)]
     restir: RestirArgs,
     /// Seed of every random number; the same seed gives the same image for any --threads.
@@ -150,6 +156,8 @@ settings_args! { DiArgs for RestirDiSettings {
     candidates => candidates: u32,
     /// ReSTIR DI: initial BSDF candidates per pixel.
     bsdf_candidates => bsdf_candidates: u32,
+    /// ReSTIR DI: initial BSDF candidates per pixel where the first hit is glossy (GGX α < 0.2).
+    glossy_bsdf_candidates => glossy_bsdf_candidates: u32,
     /// ReSTIR DI: shadow-test the initial sample (true/false; BSDF candidates imply it).
     visibility_reuse => visibility_reuse: bool,
     /// ReSTIR DI: temporal reuse (true/false).
@@ -167,7 +175,7 @@ settings_args! { DiArgs for RestirDiSettings {
     /// ReSTIR DI: reuse shadow-ray results of unchanged samples (biased; see the README).
     visibility_cache => visibility_cache: bool,
     /// ReSTIR DI: draw light candidates from tiles of light points presampled each iteration
-    /// (true/false).
+    /// (true/false; off by default with --light-sampler tree, which tiles cannot draw from).
     light_tiles => light_tiles: bool,
 }}
 
@@ -542,10 +550,8 @@ fn integrator_settings(args: &RenderArgs) -> Result<IntegratorSettings> {
 /// The ReSTIR DI settings `restir render`'s flags ask for.
 fn di_settings(args: &RenderArgs) -> Result<RestirDiSettings> {
     let d = RestirDiSettings::default();
-    let r = args.restir.overlay(RestirDiSettings {
-        light_sampler: args.light_sampler.unwrap_or(d.light_sampler),
-        ..d
-    });
+    let light_sampler = args.light_sampler.unwrap_or(d.light_sampler);
+    let r = args.restir.overlay(d.with_light_sampler(light_sampler));
     r.validate()?;
     Ok(r)
 }
@@ -607,6 +613,7 @@ fn render(args: RenderArgs) -> Result<()> {
         camera,
         aovs: args.aov.unwrap_or_default(),
         integrator,
+        sampler: args.sampler.unwrap_or_default(),
     };
 
     let bar = if std::io::stderr().is_terminal() {

@@ -81,7 +81,7 @@ pub fn offset_origin(p: Vec3, n: Vec3, dir: Vec3) -> Vec3 {
     }
 }
 
-/// The alpha test of one mesh (docs/restir.md §12): a hit is kept when the hit's random number
+/// The alpha test of one mesh (docs/restir.md §14): a hit is kept when the hit's random number
 /// falls below its material's coverage there, so MASK cut-outs are exact and BLEND surfaces
 /// stop a ray with probability equal to their opacity. Holds the scene it reads from.
 struct AlphaFilter {

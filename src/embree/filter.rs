@@ -1,6 +1,6 @@
 //! Any-hit filters: a safe per-mesh answer to "is this candidate hit opaque?", asked by Embree's
 //! intersection and occlusion filter callbacks, so that closest-hit and shadow queries see the
-//! same surface (docs/restir.md §12).
+//! same surface (docs/restir.md §14).
 //!
 //! The module knows nothing of materials: the caller gives [`super::SceneBuilder::add_mesh`] a
 //! [`HitFilter`] per mesh that needs one; this file owns the `extern "C"` trampoline that calls

@@ -1,4 +1,4 @@
-//! Alpha cut-outs end to end (docs/restir.md §12): shadows of MASK and BLEND occluders and the
+//! Alpha cut-outs end to end (docs/restir.md §14): shadows of MASK and BLEND occluders and the
 //! light of MASK and BLEND emitters, path-traced against analytic view factors; the camera's
 //! view of a MASK texture; images with BLEND that do not depend on the thread count.
 
@@ -214,6 +214,7 @@ fn mask_texture_renders_as_its_shape() {
                 yfov: 2.0 * 0.5f32.atan(),
             },
             aovs: Default::default(),
+            sampler: Default::default(),
             integrator: IntegratorSettings::Path(PathSettings {
                 max_depth: 0,
                 ..PathSettings::default()
@@ -272,6 +273,7 @@ fn blend_images_do_not_depend_on_the_thread_count() {
                 threads,
                 camera: camera.clone(),
                 aovs: Default::default(),
+                sampler: Default::default(),
                 integrator: integrator.clone(),
             };
             render(&world, &settings, &mut |_| true)

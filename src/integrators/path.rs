@@ -8,13 +8,13 @@ use glam::Vec3;
 
 use rayon::prelude::*;
 
-use super::iteration::{Iterate, View};
+use super::iteration::{Iterate, View, CAMERA_DIMENSION};
 use crate::embree::{Hit, Ray};
 use crate::film::{Film, FilmSample};
-use crate::lights::{LightSampler, LightSamplerKind, SelectionU};
+use crate::lights::{LightContext, LightSampler, LightSamplerKind};
 use crate::materials::Bsdf;
+use crate::sampling::sampler::Sampler;
 use crate::sampling::warp::power_heuristic;
-use crate::sampling::Rng;
 use crate::world::World;
 
 /// Settings of the path tracer; the defaults are those of the [`Default`] impl.
@@ -36,6 +36,29 @@ impl Default for PathSettings {
             rr_start: 3,
         }
     }
+}
+
+/// Dimensions of the sample drawn at each path vertex (docs/restir.md §12), from the vertex's
+/// first ([`vertex_dimension`]): the light choice, the point on the light, the BSDF lobe, the
+/// BSDF direction and Russian roulette, one dimension each.
+pub(crate) mod vertex_dims {
+    /// The light choice of next-event estimation; the point on the light follows it.
+    pub const LIGHT_CHOICE: u32 = 0;
+    /// The BSDF lobe.
+    pub const BSDF_LOBE: u32 = 2;
+    /// The BSDF direction, drawn right after the lobe.
+    pub const BSDF_DIRECTION: u32 = 3;
+    /// Russian roulette.
+    pub const ROULETTE: u32 = 4;
+    /// Dimensions per vertex.
+    pub const COUNT: u32 = 5;
+}
+
+/// The first dimension of the draws at path vertex `depth` (1 = the camera ray's hit), after
+/// the camera's: bounce 2's BSDF sample always takes the same dimensions.
+pub(crate) fn vertex_dimension(depth: u32) -> u32 {
+    debug_assert!(depth >= 1);
+    CAMERA_DIMENSION + 1 + (depth - 1) * vertex_dims::COUNT
 }
 
 /// A path tracer over one [`World`].
@@ -76,7 +99,7 @@ impl<'w> PathTracer<'w> {
     }
 
     /// The radiance arriving along `ray` (a camera ray), estimated with one path.
-    pub fn li(&self, camera_ray: Ray, rng: &mut Rng) -> PathResult {
+    pub fn li(&self, camera_ray: Ray, rng: &mut impl Sampler) -> PathResult {
         let mut sample = FilmSample::new(Vec3::ZERO);
         let traced = self.trace(PathState::camera(camera_ray), rng, Some(&mut sample));
         sample.radiance = traced.radiance;
@@ -95,7 +118,7 @@ impl<'w> PathTracer<'w> {
     pub(crate) fn trace(
         &self,
         state: PathState,
-        rng: &mut Rng,
+        rng: &mut impl Sampler,
         mut first_hit: Option<&mut FilmSample>,
     ) -> Traced {
         let world = self.world;
@@ -107,6 +130,7 @@ impl<'w> PathTracer<'w> {
             mut beta,
             mut prev_pdf_bsdf,
             mut prev_p,
+            mut prev_n,
             hit: mut known_hit,
         } = state;
         if depth > self.settings.max_depth {
@@ -140,7 +164,11 @@ impl<'w> PathTracer<'w> {
                         let weight = if depth == 0 {
                             1.0
                         } else {
-                            let pdf_light = self.sampler.pmf(light)
+                            let prev = LightContext {
+                                p: prev_p,
+                                n: prev_n,
+                            };
+                            let pdf_light = self.sampler.pmf(prev, light)
                                 * world.lights.pdf_li_solid_angle(light, prev_p, &point);
                             power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
                         };
@@ -158,7 +186,10 @@ impl<'w> PathTracer<'w> {
             let bsdf = Bsdf::new(&params, ns);
 
             // Next-event estimation.
-            if let Some(chosen) = self.sampler.sample(SelectionU::from_rng(rng)) {
+            let first_dimension = vertex_dimension(depth);
+            rng.start_dimension(first_dimension + vertex_dims::LIGHT_CHOICE);
+            let ctx = LightContext::surface(si.p, ng);
+            if let Some(chosen) = self.sampler.sample(ctx, rng.next_selection()) {
                 let u = rng.next_vec2();
                 if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
                     let wi = ls.wi;
@@ -185,6 +216,7 @@ impl<'w> PathTracer<'w> {
             }
 
             // Continue the path by BSDF sampling.
+            rng.start_dimension(first_dimension + vertex_dims::BSDF_LOBE);
             let u_lobe = rng.next_f32();
             let u = rng.next_vec2();
             let Some(bs) = bsdf.sample(wo, u_lobe, u) else {
@@ -199,11 +231,13 @@ impl<'w> PathTracer<'w> {
             }
             prev_pdf_bsdf = bs.pdf_solid_angle;
             prev_p = si.p;
+            prev_n = Some(ng);
             ray = Ray::new(si.spawn_origin(bs.wi), bs.wi, f32::INFINITY);
 
             // Russian roulette on the throughput.
             if depth >= self.settings.rr_start {
                 let q = (1.0 - beta.max_element()).max(0.05);
+                rng.start_dimension(first_dimension + vertex_dims::ROULETTE);
                 if rng.next_f32() < q {
                     break;
                 }
@@ -228,6 +262,10 @@ pub(crate) struct PathState {
     pub prev_pdf_bsdf: f32,
     /// Where `ray` left from.
     pub prev_p: Vec3,
+    /// The normal of the surface `ray` left from, on the side it left through (with `prev_p`,
+    /// the light sampler's context for the MIS weight of the emission it hits); `None` for a
+    /// camera ray.
+    pub prev_n: Option<Vec3>,
     /// The hit of `ray` when it has been traced already.
     pub hit: Option<Hit>,
 }
@@ -241,6 +279,7 @@ impl PathState {
             beta: Vec3::ONE,
             prev_pdf_bsdf: 0.0,
             prev_p: ray.origin,
+            prev_n: None,
             hit: None,
         }
     }
@@ -271,7 +310,7 @@ impl Traced {
 }
 
 impl Iterate for PathTracer<'_> {
-    /// One sample per pixel: each row is one task, each pixel its own random stream.
+    /// One sample per pixel: each row is one task, each pixel its own sampler.
     fn iterate(&mut self, view: &View<'_>, iteration: u32, film: &mut Film) -> u64 {
         let tracer: &PathTracer = self;
         film.rows_mut()
@@ -279,7 +318,7 @@ impl Iterate for PathTracer<'_> {
                 let y = row.y();
                 let mut row_rays = 0;
                 for x in 0..row.width() {
-                    let mut rng = view.pixel_rng(x, y, iteration);
+                    let mut rng = view.pixel_sampler(x, y, iteration);
                     let ray = view.camera_ray(x, y, &mut rng);
                     let r = tracer.li(ray, &mut rng);
                     row_rays += r.rays;
@@ -295,6 +334,7 @@ impl Iterate for PathTracer<'_> {
 pub(crate) mod tests {
     use super::*;
     use crate::materials::Material;
+    use crate::sampling::Rng;
     use crate::scene::{Instance, Mesh, Scene};
     use glam::{Affine3A, Vec4};
 
@@ -378,7 +418,7 @@ pub(crate) mod tests {
         let world = World::new(scene).expect("world");
         let f = 4.0 * view_factor_corner(0.5 * side as f64, 0.5 * side as f64, h as f64);
         let expected = rho as f64 * le as f64 * f;
-        for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+        for kind in LightSamplerKind::ALL {
             let tracer = PathTracer::new(
                 &world,
                 PathSettings {
@@ -400,6 +440,161 @@ pub(crate) mod tests {
                 "{kind:?}: expected ρ·Le·F = {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
             );
         }
+    }
+
+    /// The path tracer with Owen-scrambled Sobol' points converges to the one with independent
+    /// numbers (the harness's reference): GI at max depth 3 with Russian roulette from bounce
+    /// 2, lit by point, spot and directional lights, and by an emissive quad, RUNS runs of different seeds (different
+    /// scrambles, so independent runs), z-tests over the frame and its quadrants at |z| <
+    /// Z_LIMIT with the precision that exposes a 1% bias. Negative control: the same runs with
+    /// a 1% bias fail.
+    #[test]
+    fn sobol_path_tracer_converges_to_the_independent_one() {
+        use crate::integrators::convergence::{
+            compare_runs, reference_along, settings_for, Layer, MAX_REL_SE,
+        };
+        use crate::integrators::render::{render, IntegratorSettings};
+        use crate::sampling::sampler::SamplerKind;
+        use rayon::prelude::*;
+        const RUNS: u64 = 96;
+        let path = PathSettings {
+            max_depth: 3,
+            rr_start: 2,
+            ..PathSettings::default()
+        };
+        let scenes = [
+            ("punctual lights", crate::scene::generate::punctual_lights()),
+            ("Cornell box", crate::scene::generate::cornell_box()),
+        ];
+        for (name, scene) in scenes {
+            let camera = scene.cameras[0].clone();
+            let r = reference_along(
+                scene.clone(),
+                vec![camera],
+                512,
+                path.clone(),
+                Layer::Radiance,
+            );
+            let runs: Vec<Vec<f64>> = (0..RUNS)
+                .into_par_iter()
+                .map(|seed| {
+                    let integrator = IntegratorSettings::Path(path.clone());
+                    let mut s = settings_for(&scene, integrator, 64, seed);
+                    s.sampler = SamplerKind::Sobol;
+                    let image = render(&r.world, &s, &mut |_| true).expect("render").image;
+                    Layer::Radiance.luminance(&image)
+                })
+                .collect();
+            let (worst, rel, failures) = compare_runs(&r, &runs, true, MAX_REL_SE);
+            assert!(
+                failures.is_empty(),
+                "{name}: the Sobol' path tracer differs from the independent one (worst |z| \
+                 {worst:.2}, frame {:+.3}%):\n{}",
+                100.0 * rel,
+                failures.join("\n")
+            );
+            let biased: Vec<Vec<f64>> = runs
+                .iter()
+                .map(|run| run.iter().map(|v| v * 1.01).collect())
+                .collect();
+            let (_, _, failures) = compare_runs(&r, &biased, true, MAX_REL_SE);
+            assert!(
+                !failures.is_empty(),
+                "{name}: a 1% bias passed the comparison"
+            );
+        }
+    }
+
+    /// Images with the same seed are bit-identical for one and two threads, with either
+    /// sampler.
+    #[test]
+    fn image_is_identical_for_one_and_two_threads() {
+        use crate::integrators::convergence::settings_for;
+        use crate::integrators::render::{render, IntegratorSettings};
+        use crate::sampling::sampler::SamplerKind;
+        let scene = crate::scene::generate::cornell_box();
+        let world = World::new(scene.clone()).expect("world");
+        for kind in SamplerKind::ALL {
+            let image = |threads: usize| {
+                let integrator = IntegratorSettings::Path(PathSettings::default());
+                let mut s = settings_for(&scene, integrator, 3, 9);
+                s.threads = threads;
+                s.sampler = kind;
+                let image = render(&world, &s, &mut |_| true).expect("render").image;
+                let rgb = image.rgb().expect("rgb");
+                rgb.iter()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<u32>>()
+            };
+            assert_eq!(
+                image(1),
+                image(2),
+                "{kind}: images differ between 1 and 2 threads"
+            );
+        }
+    }
+
+    /// The path tracer choosing lights with the light tree converges to the one choosing by
+    /// power at `max_depth` (the tree's context at every vertex, and at the MIS weight of
+    /// emission found by BSDF sampling): the convergence harness's reference
+    /// by power, as many runs and samples with the tree (independent seeds), z-tests over the
+    /// frame and its quadrants with a relative standard error below 0.22% (a 1% bias is at
+    /// least 4.5 σ away). `spp` samples per pixel in each of the reference's and the tree's runs.
+    fn check_tree_converges_to_power(name: &str, scene: Scene, max_depth: u32, spp: u32) {
+        use crate::integrators::convergence::{
+            compare_runs, reference_along, settings_for, Layer, MAX_REL_SE, REF_RUNS,
+        };
+        use crate::integrators::render::{render, IntegratorSettings};
+        let power = PathSettings {
+            max_depth,
+            light_sampler: LightSamplerKind::Power,
+            ..PathSettings::default()
+        };
+        let tree = IntegratorSettings::Path(PathSettings {
+            light_sampler: LightSamplerKind::Tree,
+            ..power.clone()
+        });
+        let camera = scene.cameras[0].clone();
+        let r = reference_along(scene, vec![camera], spp, power, Layer::Radiance);
+        let runs: Vec<Vec<f64>> = (0..REF_RUNS)
+            .map(|seed| {
+                let s = settings_for(&r.scene_for_camera, tree.clone(), spp, 5000 + seed);
+                let image = render(&r.world, &s, &mut |_| true).expect("render").image;
+                Layer::Radiance.luminance(&image)
+            })
+            .collect();
+        let (worst, rel, failures) = compare_runs(&r, &runs, true, MAX_REL_SE);
+        println!(
+            "{name}: tree against power, relative error {:+.3}%, worst |z| {worst:.2}",
+            100.0 * rel
+        );
+        assert!(
+            failures.is_empty(),
+            "{name}: the path tracer with the light tree is biased:\n{}",
+            failures.join("\n")
+        );
+    }
+
+    #[test]
+    fn tree_converges_to_power_with_many_lights() {
+        // The Cornell box with its light cut into 2048 emitters of two radiances.
+        check_tree_converges_to_power(
+            "2048 lights",
+            crate::integrators::restir_di::tests::cornell_box_with_split_light(5),
+            2,
+            crate::integrators::convergence::REF_SPP / 4,
+        );
+    }
+
+    #[test]
+    fn tree_converges_to_power_with_punctual_lights() {
+        check_tree_converges_to_power(
+            "punctual_lights",
+            crate::scene::generate::punctual_lights(),
+            2,
+            crate::integrators::convergence::REF_SPP / 2,
+        );
     }
 
     /// Furnace: inside a closed box whose walls all emit Le and reflect ρ (Lambertian), the

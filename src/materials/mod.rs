@@ -45,7 +45,21 @@ impl Default for SurfaceParams {
     }
 }
 
-/// How a material's opacity shapes its surface (glTF `alphaMode`; docs/restir.md §12).
+/// Largest GGX α of a glossy specular lobe (roughness ≈ 0.45): narrower lobes are where light
+/// sampling rarely lands and a sample point cannot be shared by reconnection
+/// (docs/restir.md §3 and §11).
+pub const GLOSSY_MAX_ALPHA: f32 = 0.2;
+
+impl SurfaceParams {
+    /// True when the surface has a specular lobe (metallic or dielectric) with GGX α below
+    /// [`GLOSSY_MAX_ALPHA`]; a Lambertian surface (no specular lobe) never is.
+    pub fn is_glossy(&self) -> bool {
+        let lambertian = self.metallic == 0.0 && self.specular == 0.0;
+        !lambertian && self.roughness * self.roughness < GLOSSY_MAX_ALPHA
+    }
+}
+
+/// How a material's opacity shapes its surface (glTF `alphaMode`; docs/restir.md §14).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum AlphaMode {
     /// The surface is everywhere solid; opacity is ignored.

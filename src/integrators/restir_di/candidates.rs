@@ -2,7 +2,9 @@
 //! light samples from the light sampler (O(1) alias table) and
 //! [`LightSet::sample_point`](crate::lights::LightSet::sample_point), by default through the
 //! iteration's presampled light tiles ([`super::light_tiles`]), optionally
-//! `bsdf_candidates` BSDF-sampled directions that hit an emitter, streamed through one reservoir.
+//! `bsdf_candidates` BSDF-sampled directions that hit an emitter (`glossy_bsdf_candidates` at a
+//! glossy primary hit), streamed through one reservoir. The counts M_l and M_b are the
+//! domain's own: RIS at each domain stays unbiased whatever they are.
 //!
 //! Source densities are in the mixed area/counting measure of [`super::domain`]:
 //! `p_light(x) = pmf · pdf_area` (a mass `pmf` for punctual lights) and, for BSDF sampling,
@@ -21,9 +23,9 @@ use rayon::prelude::*;
 
 use crate::embree::Ray;
 use crate::integrators::iteration::View;
-use crate::lights::{LightPoint, LightSampler, SelectionU};
+use crate::lights::{LightContext, LightPoint, LightSampler};
 use crate::materials::Bsdf;
-use crate::sampling::Rng;
+use crate::sampling::sampler::Sampler;
 use crate::world::{offset_origin, World};
 
 use super::light_tiles::{choose_run_start, presample, run_entry, LightTiles, PresampledLight};
@@ -47,6 +49,7 @@ pub(crate) fn pass(
 ) -> u64 {
     let width = view.width as usize;
     let use_tiles = settings.light_tiles && settings.candidates > 0;
+    debug_assert!(!use_tiles || !settings.light_sampler.uses_context());
     if use_tiles {
         let count = LightTiles::tile_count(out.len());
         tiles.build(world, sampler, count, view.seed, iteration);
@@ -62,8 +65,9 @@ pub(crate) fn pass(
                 let Some(domain) = &domains[pixel] else {
                     continue;
                 };
-                let keys = [pixel as u64, iteration as u64, STAGE_CANDIDATES];
-                let mut rng = Rng::for_key(view.seed, &keys);
+                let mut rng = view.stage_sampler(pixel, STAGE_CANDIDATES, iteration);
+                let dims = CandidateDims::new(settings.bsdf_candidates);
+                rng.start_dimension(dims.tile());
                 let tile = tiles.map(|t| t.choose_tile(&mut rng));
                 let (r, rays) = initial_reservoir(
                     world,
@@ -71,7 +75,11 @@ pub(crate) fn pass(
                     tile,
                     domain,
                     settings.candidates,
-                    settings.bsdf_candidates,
+                    if domain.glossy {
+                        settings.glossy_bsdf_candidates
+                    } else {
+                        settings.bsdf_candidates
+                    },
                     &mut rng,
                 );
                 bsdf_rays += rays;
@@ -82,9 +90,44 @@ pub(crate) fn pass(
         .sum()
 }
 
+/// The dimensions of a pixel's candidate sample (docs/restir.md §12): the BSDF candidates
+/// first (lobe, direction, reservoir coin; the draws stratification helps most), then the
+/// light tile and the run start in it, then the light candidates (light choice, point on the
+/// light, reservoir coin). With more than a few candidates the last ones lie beyond the
+/// low-discrepancy dimensions and get independent numbers.
+#[derive(Clone, Copy, Debug)]
+struct CandidateDims {
+    bsdf_candidates: u32,
+}
+
+impl CandidateDims {
+    /// Dimensions per candidate.
+    const PER_CANDIDATE: u32 = 3;
+
+    fn new(bsdf_candidates: u32) -> Self {
+        CandidateDims { bsdf_candidates }
+    }
+
+    /// The first dimension of BSDF candidate `j`.
+    fn bsdf(self, j: u32) -> u32 {
+        j * Self::PER_CANDIDATE
+    }
+
+    /// The tile choice; the run start follows it.
+    fn tile(self) -> u32 {
+        self.bsdf(self.bsdf_candidates)
+    }
+
+    /// The first dimension of light candidate `i`.
+    fn light(self, i: u32) -> u32 {
+        self.tile() + 2 + i * Self::PER_CANDIDATE
+    }
+}
+
 /// The initial reservoir of one domain; returns it and the rays traced (BSDF candidates).
 /// Light candidates are uniform picks from `tile` when given (see [`super::light_tiles`]),
-/// otherwise direct draws from `sampler`: both have the density `pmf · pdf_area`.
+/// otherwise direct draws from `sampler` for the domain's point and normal: both have the
+/// density `pmf · pdf_area`.
 pub(crate) fn initial_reservoir(
     world: &World,
     sampler: &dyn LightSampler,
@@ -92,8 +135,9 @@ pub(crate) fn initial_reservoir(
     domain: &Domain,
     light_candidates: u32,
     bsdf_candidates: u32,
-    rng: &mut Rng,
+    rng: &mut impl Sampler,
 ) -> (DiReservoir, u64) {
+    let dims = CandidateDims::new(bsdf_candidates);
     let lights = &world.lights;
     let m_l = light_candidates as f32;
     let m_b = bsdf_candidates as f32;
@@ -101,15 +145,19 @@ pub(crate) fn initial_reservoir(
     let r = &mut out.reservoir;
     let mut target_y = 0.0f32;
     let mut rays = 0u64;
+    rng.start_dimension(dims.tile() + 1);
+    let ctx = LightContext::surface(domain.p, domain.ng);
     let run = tile.map(|t| (t, choose_run_start(t, rng)));
     for i in 0..light_candidates {
+        rng.start_dimension(dims.light(i));
         let entry = match run {
             Some((tile, start)) => *run_entry(tile, start, i as usize),
             None => {
-                let u_light = SelectionU::from_rng(rng);
-                presample(world, sampler, u_light, rng.next_vec2())
+                let u_light = rng.next_selection();
+                presample(world, sampler, ctx, u_light, rng.next_vec2())
             }
         };
+        rng.start_dimension(dims.light(i) + 2);
         let u_select = rng.next_f32();
         let Some(point) = entry.point else {
             r.m += 1.0;
@@ -142,7 +190,8 @@ pub(crate) fn initial_reservoir(
     }
     if bsdf_candidates > 0 {
         let bsdf = &domain.bsdf;
-        for _ in 0..bsdf_candidates {
+        for j in 0..bsdf_candidates {
+            rng.start_dimension(dims.bsdf(j));
             let u_lobe = rng.next_f32();
             let u = rng.next_vec2();
             let u_select = rng.next_f32();
@@ -156,7 +205,7 @@ pub(crate) fn initial_reservoir(
                 continue;
             };
             let p_hat = crate::integrators::domain::target_of(c.f);
-            let p_light = sampler.pmf(point.light) * lights.pdf_area(point.light);
+            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(point.light);
             let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);
             if r.update(DiSample { point, emission }, w, u_select) {

@@ -127,6 +127,10 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
                     visibility_reuse,
                     // Light candidates only, so that the unfiltered targets are tested too.
                     bsdf_candidates: 0,
+                    glossy_bsdf_candidates: 0,
+                    // The paper's temporal and spatial settings.
+                    temporal: true,
+                    radius: 30.0,
                     ..RestirDiSettings::default()
                 },
                 ITERATIONS,
@@ -139,6 +143,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         RestirDiSettings {
             light_tiles: false,
             visibility_reuse: true,
+            temporal: true,
             ..RestirDiSettings::default()
         },
         ITERATIONS,
@@ -165,6 +170,18 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         RestirDiSettings {
             bsdf_candidates: 2,
             radius: 3.0,
+            temporal: true,
+            ..RestirDiSettings::default()
+        },
+        2 * ITERATIONS,
+    ));
+    // BSDF candidates at glossy hits only: filtered targets at domains without BSDF candidates.
+    out.push((
+        "pairwise, BSDF candidates at glossy hits only, radius 3".to_string(),
+        RestirDiSettings {
+            bsdf_candidates: 0,
+            glossy_bsdf_candidates: 3,
+            radius: 3.0,
             ..RestirDiSettings::default()
         },
         2 * ITERATIONS,
@@ -174,7 +191,17 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         RestirDiSettings {
             light_sampler: crate::lights::LightSamplerKind::Uniform,
             radius: 3.0,
+            temporal: true,
             ..RestirDiSettings::default()
+        },
+        2 * ITERATIONS,
+    ));
+    // Light candidates from the light tree, at the domain's point and normal (no tiles).
+    out.push((
+        "pairwise, tree light sampler, radius 3".to_string(),
+        RestirDiSettings {
+            radius: 3.0,
+            ..RestirDiSettings::default().with_light_sampler(crate::lights::LightSamplerKind::Tree)
         },
         2 * ITERATIONS,
     ));
@@ -185,6 +212,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             temporal: false,
             visibility_reuse: false,
             bsdf_candidates: 0,
+            glossy_bsdf_candidates: 0,
             radius: 3.0,
             ..RestirDiSettings::default()
         },
@@ -222,7 +250,7 @@ fn check_scene(name: &str, scene: Scene) {
 
 /// A large BLEND emitter (opacity 0.5) just above a diffuse floor, where BSDF candidates carry
 /// much of the weight: light candidates carry emission × opacity, BSDF candidates reach the
-/// emitter with probability 0.5 and their density says so (docs/restir.md §12). With BSDF
+/// emitter with probability 0.5 and their density says so (docs/restir.md §14). With BSDF
 /// candidates (the defaults, and two of them) ReSTIR DI agrees with the path tracer. Leaving the
 /// opacity out of `pdf_bsdf_area` fails this test (measured: frame −1.1% at z = −18 with the
 /// defaults, −2.1% at z = −43 with two candidates).
@@ -316,6 +344,8 @@ fn converges_with_a_moving_camera_and_a_binding_m_cap() {
                 // Light candidates only, so that visibility reuse off leaves the targets
                 // unfiltered.
                 bsdf_candidates: 0,
+                glossy_bsdf_candidates: 0,
+                temporal: true,
                 m_cap: 1.0,
                 radius: 3.0,
                 ..RestirDiSettings::default()
@@ -339,7 +369,7 @@ fn converges_with_a_moving_camera_and_a_binding_m_cap() {
 /// The Cornell box with its ceiling light cut into `4^levels` times as many triangles, the
 /// pieces alternating between the light's radiance × 1.5 and × 0.5 (the same total power, a
 /// light set of thousands of emitters of two powers).
-fn cornell_box_with_split_light(levels: u32) -> Scene {
+pub(crate) fn cornell_box_with_split_light(levels: u32) -> Scene {
     let mut scene = generate::cornell_box();
     let light = scene
         .materials
@@ -393,11 +423,21 @@ fn converges_with_thousands_of_lights() {
     for (label, rs) in [
         ("defaults", RestirDiSettings::default()),
         (
-            "no temporal, radius 3",
+            "temporal reuse, M cap 20, radius 30 (the paper's)",
+            RestirDiSettings {
+                temporal: true,
+                m_cap: 20.0,
+                radius: 30.0,
+                ..RestirDiSettings::default()
+            },
+        ),
+        (
+            "tree light sampler, no temporal, radius 3",
             RestirDiSettings {
                 temporal: false,
                 radius: 3.0,
                 ..RestirDiSettings::default()
+                    .with_light_sampler(crate::lights::LightSamplerKind::Tree)
             },
         ),
     ] {
@@ -438,6 +478,7 @@ fn a_dim_softbox_among_bright_lamps_is_found() {
     // The negative control: without BSDF candidates the estimate is far off (or too noisy).
     let light_only = RestirDiSettings {
         bsdf_candidates: 0,
+        glossy_bsdf_candidates: 0,
         ..RestirDiSettings::default()
     };
     let runs = restir_runs(&r, &light_only, 4 * ITERATIONS, MisFault::None);
@@ -525,29 +566,59 @@ fn wrong_mis_weights_are_caught() {
 fn image_is_identical_for_one_and_two_threads() {
     let scene = generate::cornell_box();
     let world = World::new(scene.clone()).expect("world");
-    let image = |threads: usize| {
-        let mut s = settings_for(
-            &scene,
-            IntegratorSettings::RestirDi(RestirDiSettings {
-                candidates: 8,
-                ..RestirDiSettings::default()
-            }),
-            4,
-            9,
+    for light_sampler in [
+        crate::lights::LightSamplerKind::Power,
+        crate::lights::LightSamplerKind::Tree,
+    ] {
+        let image = |threads: usize| {
+            let mut s = settings_for(
+                &scene,
+                IntegratorSettings::RestirDi(
+                    RestirDiSettings {
+                        candidates: 8,
+                        ..RestirDiSettings::default()
+                    }
+                    .with_light_sampler(light_sampler),
+                ),
+                4,
+                9,
+            );
+            s.threads = threads;
+            render(&world, &s, &mut |_| true).expect("render").image
+        };
+        let (a, b) = (image(1), image(2));
+        let (a, b) = (a.rgb().expect("rgb"), b.rgb().expect("rgb"));
+        let same = a
+            .iter()
+            .zip(&b)
+            .all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+        assert!(
+            same,
+            "{light_sampler}: expected bit-identical images for 1 and 2 threads, they differ"
         );
-        s.threads = threads;
-        render(&world, &s, &mut |_| true).expect("render").image
-    };
-    let (a, b) = (image(1), image(2));
-    let (a, b) = (a.rgb().expect("rgb"), b.rgb().expect("rgb"));
-    let same = a
-        .iter()
-        .zip(&b)
-        .all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+}
+
+#[test]
+fn light_tiles_need_a_context_free_light_sampler() {
+    use crate::lights::LightSamplerKind;
+    let tree = RestirDiSettings::default().with_light_sampler(LightSamplerKind::Tree);
     assert!(
-        same,
-        "expected bit-identical images for 1 and 2 threads, they differ"
+        !tree.light_tiles,
+        "with_light_sampler(tree) keeps the tiles"
     );
+    assert!(tree.validate().is_ok());
+    let with_tiles = RestirDiSettings {
+        light_tiles: true,
+        ..tree
+    };
+    let err = with_tiles
+        .validate()
+        .expect_err("tiles with the tree")
+        .to_string();
+    assert!(err.contains("light tiles") && err.contains("tree"), "{err}");
+    let power = RestirDiSettings::default().with_light_sampler(LightSamplerKind::Power);
+    assert_eq!(power, RestirDiSettings::default());
 }
 
 #[test]
@@ -593,6 +664,8 @@ fn cache_effect(scene: Scene, visibility_reuse: bool) -> (f64, f64, f64, u64) {
             visibility_reuse,
             // Light candidates only: the cache's effect as documented.
             bsdf_candidates: 0,
+            glossy_bsdf_candidates: 0,
+            radius: 30.0,
             // The cache serves samples that temporal reuse keeps.
             temporal: true,
             ..RestirDiSettings::default()
