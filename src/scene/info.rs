@@ -29,8 +29,11 @@ pub fn emissive_world_triangle_count(scene: &Scene) -> usize {
         .sum()
 }
 
-/// The materials with an alpha mode, as one report line: how many, by mode, with their names
-/// (and each MASK cutoff).
+/// At most this many alpha materials are named in the report (a forest has thousands).
+const ALPHA_NAMES_SHOWN: usize = 10;
+
+/// The materials with an alpha mode, as one report line: how many, by mode, with the names (and
+/// MASK cutoffs) of the first [`ALPHA_NAMES_SHOWN`].
 fn alpha_line(scene: &Scene) -> String {
     let (mut mask, mut blend) = (0usize, 0usize);
     let mut names = Vec::new();
@@ -52,7 +55,12 @@ fn alpha_line(scene: &Scene) -> String {
         mask + blend
     );
     if !names.is_empty() {
+        let more = names.len().saturating_sub(ALPHA_NAMES_SHOWN);
+        names.truncate(ALPHA_NAMES_SHOWN);
         let _ = write!(line, ": {}", names.join(", "));
+        if more > 0 {
+            let _ = write!(line, " and {more} more");
+        }
     }
     line
 }
@@ -184,6 +192,26 @@ mod tests {
         let text = report(&scene, "alpha");
         let line = "alpha materials: 3 (mask 2, blend 1): \"leaf\" mask 0.25, \"glass\" blend, \
                     \"fence\" mask 0.5";
+        assert!(
+            text.lines().any(|l| l == line),
+            "expected the line {line:?} in the report:\n{text}"
+        );
+        // Many: the first ones named, the rest counted.
+        let many = Scene {
+            materials: (0..25)
+                .map(|i| material(&format!("leaf{i}"), AlphaMode::Blend))
+                .collect(),
+            ..Scene::default()
+        };
+        let text = report(&many, "forest");
+        let names: Vec<String> = (0..ALPHA_NAMES_SHOWN)
+            .map(|i| format!("\"leaf{i}\" blend"))
+            .collect();
+        let line = format!(
+            "alpha materials: 25 (mask 0, blend 25): {} and {} more",
+            names.join(", "),
+            25 - ALPHA_NAMES_SHOWN
+        );
         assert!(
             text.lines().any(|l| l == line),
             "expected the line {line:?} in the report:\n{text}"
