@@ -5,7 +5,7 @@
 use glam::{Affine3A, Vec3};
 
 use crate::embree::Ray;
-use crate::integrators::path::tests::{estimate, lambert, view_factor_corner};
+use crate::integrators::path::tests::{assert_agrees, estimate, lambert, view_factor_corner};
 use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
 use crate::integrators::{PathSettings, PathTracer};
 use crate::materials::{AlphaMode, Material, Texture, TextureRef};
@@ -77,19 +77,6 @@ fn floor_radiance(materials: Vec<Material>, occluder: bool, n: u32, seed: u64) -
     // From below the occluder, straight down at the origin.
     let ray = Ray::new(Vec3::new(0.0, 0.0, 0.25 * H), Vec3::NEG_Z, f32::INFINITY);
     estimate(&tracer, ray, n, seed)
-}
-
-/// Asserts a 1%-precise estimate agrees with `expected` at |z| < 4.
-fn assert_agrees(what: &str, (mean, se): (f64, f64), expected: f64) {
-    assert!(
-        se < 0.0025 * expected,
-        "{what}: too noisy to catch 1%: se {se}, expected {expected}"
-    );
-    let z = (mean - expected) / se;
-    assert!(
-        z.abs() < 4.0,
-        "{what}: expected {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
-    );
 }
 
 /// The floor under the emitter, shadowed by alpha occluders, and lit by alpha emitters: the

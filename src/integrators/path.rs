@@ -428,18 +428,23 @@ pub(crate) mod tests {
                 },
             );
             let ray = Ray::new(Vec3::new(0.0, 0.0, 0.5 * h), Vec3::NEG_Z, f32::INFINITY);
-            let (mean, se) = estimate(&tracer, ray, 400_000, 11);
-            // Precision: the standard error must be small enough to expose a 1% bias at 4 σ.
-            assert!(
-                se < 0.0025 * expected,
-                "too noisy to catch 1%: se {se}, expected {expected}"
-            );
-            let z = (mean - expected) / se;
-            assert!(
-                z.abs() < 4.0,
-                "{kind:?}: expected ρ·Le·F = {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
-            );
+            let got = estimate(&tracer, ray, 400_000, 11);
+            assert_agrees(&format!("{kind:?}, ρ·Le·F"), got, expected);
         }
+    }
+
+    /// Asserts that an estimate `(mean, standard error)` precise enough to expose a 1% bias at
+    /// 4 σ agrees with `expected` at |z| < 4.
+    pub(crate) fn assert_agrees(what: &str, (mean, se): (f64, f64), expected: f64) {
+        assert!(
+            se < 0.0025 * expected,
+            "{what}: too noisy to catch 1%: se {se}, expected {expected}"
+        );
+        let z = (mean - expected) / se;
+        assert!(
+            z.abs() < 4.0,
+            "{what}: expected {expected:.6}, got {mean:.6} ± {se:.6} (z = {z:.2})"
+        );
     }
 
     /// The path tracer with Owen-scrambled Sobol' points converges to the one with independent

@@ -2,14 +2,14 @@
 //! negative control), the pmf sums to one, no light that can light a receiver has mass 0
 //! there, the depth stays within the bit trail, and the build does not depend on the threads.
 
-use glam::{Affine3A, Quat, Vec2, Vec3};
+use glam::{Quat, Vec2, Vec3};
 
 use super::*;
 use crate::lights::{li_triangle, luminance};
 use crate::materials::Material;
 use crate::sampling::chi2::{chi2_test, SIGNIFICANCE};
 use crate::sampling::Rng;
-use crate::scene::{Instance, Mesh, PunctualLight};
+use crate::scene::{Mesh, PunctualLight};
 
 /// A uniform point of the box [-h, h]³.
 fn point_in(rng: &mut Rng, h: f32) -> Vec3 {
@@ -102,15 +102,8 @@ fn mixed_scene(seed: u64) -> Scene {
         });
     }
     Scene {
-        meshes: vec![mesh],
-        instances: vec![Instance {
-            mesh: 0,
-            world_from_object: Affine3A::IDENTITY,
-            name: "i".into(),
-        }],
-        materials,
         lights,
-        ..Scene::default()
+        ..crate::integrators::path::tests::one_instance(mesh, materials)
     }
 }
 
