@@ -86,7 +86,9 @@ mod tests {
     //! visibility in the targets. Deterministic and far more sensitive than image statistics.
 
     use super::*;
-    use crate::integrators::reuse::mis::{holding, random_picks, record_case, UnitSumTally};
+    use crate::integrators::reuse::mis::{
+        holding_half_seen, random_picks, record_case, UnitSumTally,
+    };
     use crate::integrators::reuse::{BiasCorrection, ReuseParams};
     use crate::sampling::Rng;
     use crate::scene::{generate, Scene};
@@ -121,14 +123,7 @@ mod tests {
             }
             let reservoirs: Vec<DiReservoir> = picked
                 .iter()
-                .map(|d| {
-                    let mut r = holding(&technique, sample, d, 1.0);
-                    let seen = technique
-                        .shift(&sample, d, d)
-                        .is_some_and(|s| technique.visible(d, &s));
-                    r.visible = seen && rng.next_f32() < 0.5;
-                    r
-                })
+                .map(|d| holding_half_seen(&technique, sample, d, d, &mut rng))
                 .collect();
             record_case(
                 &technique,

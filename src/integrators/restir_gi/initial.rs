@@ -21,7 +21,7 @@ use crate::sampling::warp::{
 };
 use crate::world::{offset_origin, World};
 
-use super::sample::{reconnectable, Continuation, GiSample, Outgoing};
+use super::sample::{Continuation, GiSample, Outgoing};
 use super::shift::GiReservoir;
 use super::STAGE_INITIAL;
 
@@ -119,7 +119,7 @@ fn sample_point(
         return (None, rays);
     };
     let surface = material.resolve(&scene.textures, &si.uvs);
-    if !reconnectable(&surface) {
+    if surface.is_glossy() {
         // A glossy sample point: the path tracer's estimate of the light it reflects toward
         // this primary hit (its own emission excluded: that is direct light), from x_s on.
         let state = PathState {

@@ -51,7 +51,7 @@ use super::path::PathTracer;
 use super::reuse::frame::{Reservoirs, Surfaces};
 use super::reuse::ReuseParams;
 
-pub use sample::{reconnectable, Continuation, GiSample, Outgoing};
+pub use sample::{Continuation, GiSample, Outgoing};
 pub use settings::{RestirGiError, RestirGiSettings};
 pub use shift::GiReservoir;
 pub use stats::{RestirGiPassSeconds, RestirGiStats};

@@ -36,13 +36,6 @@ use glam::Vec3;
 use crate::integrators::domain::Domain;
 use crate::materials::{Bsdf, SurfaceParams};
 
-/// Whether a sample point with `surface` is reused by reconnection (its continuations cosine-
-/// sampled) rather than path-traced for its own pixel only: when it is not glossy
-/// ([`SurfaceParams::is_glossy`]).
-pub fn reconnectable(surface: &SurfaceParams) -> bool {
-    !surface.is_glossy()
-}
-
 /// One path continuing from a sample point: its direction there and its weighted radiance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Continuation {

@@ -16,8 +16,10 @@ use crate::integrators::domain;
 use crate::integrators::iteration::{Iterate, View};
 use crate::integrators::render::{render, IntegratorSettings, RestirSettings};
 use crate::integrators::restir::Restir;
-use crate::integrators::reuse::mis::{holding, random_picks, record_case, MisFault, UnitSumTally};
-use crate::integrators::reuse::{BiasCorrection, Resampling};
+use crate::integrators::reuse::mis::{
+    holding_half_seen, random_picks, record_case, MisFault, UnitSumTally,
+};
+use crate::integrators::reuse::BiasCorrection;
 use crate::integrators::{PathSettings, RestirDiSettings};
 use crate::materials::SurfaceParams;
 use crate::sampling::Rng;
@@ -151,12 +153,7 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
                     r.reservoir.m = 1.0;
                     return r;
                 }
-                let mut r = holding(&technique, sample, d, 1.0);
-                let seen = technique
-                    .shift(&sample, picked[0], d)
-                    .is_some_and(|s| technique.visible(d, &s));
-                r.visible = seen && rng.next_f32() < 0.5;
-                r
+                holding_half_seen(&technique, sample, picked[0], d, &mut rng)
             })
             .collect();
         record_case(

@@ -317,6 +317,24 @@ pub(crate) fn holding<R: Resampling>(
     r
 }
 
+/// [`holding`] `y` at `at` with W = 1, its visibility from `at` known (as after visibility
+/// reuse) in about half of the cases where the shift of `y` from `from` is visible there.
+#[cfg(test)]
+pub(crate) fn holding_half_seen<R: Resampling>(
+    technique: &R,
+    y: R::Sample,
+    from: &R::Domain,
+    at: &R::Domain,
+    rng: &mut Rng,
+) -> PixelReservoir<R::Sample> {
+    let mut r = holding(technique, y, at, 1.0);
+    let seen = technique
+        .shift(&y, from, at)
+        .is_some_and(|s| technique.visible(at, &s));
+    r.visible = seen && rng.next_f32() < 0.5;
+    r
+}
+
 /// Records in `tally` the weights of one test case: `reservoirs[i]` at `picked[i]`, each with a
 /// random confidence (1, 3, 32 or 640).
 #[cfg(test)]
