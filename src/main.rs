@@ -12,7 +12,7 @@ use restir::integrators::{
     self, Budget, IntegratorSettings, PathSettings, RenderSettings, RestirDiSettings,
     RestirGiSettings, RestirSettings,
 };
-use restir::lights::LightSamplerKind;
+use restir::lights::{EmitterSampling, LightSamplerKind, LightSet};
 use restir::sampling::sampler::SamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
@@ -91,6 +91,11 @@ struct RenderArgs {
     /// independent.
     #[arg(long)]
     sampler: Option<SamplerKind>,
+    /// How points are drawn on emitters with an emissive texture: texel (cells of each
+    /// triangle in proportion to the emission they hold) or uniform (uniformly by area, with
+    /// the power of the texture's mean; for comparisons).
+    #[arg(long)]
+    emitter_sampling: Option<EmitterSampling>,
     #[command(flatten)]
     restir: RestirArgs,
     /// Seed of every random number; the same seed gives the same image for any --threads.
@@ -291,6 +296,10 @@ fn render_defaults() -> Vec<(&'static str, String)> {
     table.extend(path_defaults());
     table.push(("spp", integrators::DEFAULT_SPP.to_string()));
     table.push(("sampler", SamplerKind::default().name().to_string()));
+    table.push((
+        "emitter_sampling",
+        EmitterSampling::default().name().to_string(),
+    ));
     table
 }
 
@@ -604,7 +613,11 @@ fn render(args: RenderArgs) -> Result<()> {
     let camera = scene::select_camera(&scene.cameras, args.camera.as_deref(), &scene.bounds())
         .with_context(|| label.clone())?;
     let integrator = integrator_settings(&args)?;
-    let world = World::new(scene).with_context(|| label.clone())?;
+    let mut world = World::new(scene).with_context(|| label.clone())?;
+    let emitter_sampling = args.emitter_sampling.unwrap_or_default();
+    if emitter_sampling != EmitterSampling::default() {
+        world.lights = LightSet::with_emitter_sampling(&world.scene, emitter_sampling);
+    }
     let settings = RenderSettings {
         width: args.width,
         height: args.height,

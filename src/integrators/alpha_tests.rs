@@ -5,7 +5,7 @@
 use glam::{Affine3A, Vec3};
 
 use crate::embree::Ray;
-use crate::integrators::path::tests::{assert_agrees, estimate, lambert, view_factor_corner};
+use crate::integrators::path::tests::{assert_agrees, estimate, lambert, view_factor_rect};
 use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
 use crate::integrators::{PathSettings, PathTracer};
 use crate::materials::{AlphaMode, Material, Texture, TextureRef};
@@ -19,12 +19,9 @@ const LE: f32 = 3.0;
 const SIDE: f32 = 1.0;
 const H: f32 = 0.8;
 
-/// View factor from a differential area at the origin (normal +z) to the rectangle
-/// `[x0, x1] × [y0, y1]` at height `H` parallel to it, by superposing corner configurations.
-fn view_factor_rect(x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
-    let h = f64::from(H);
-    let g = |x: f64, y: f64| x.signum() * y.signum() * view_factor_corner(x.abs(), y.abs(), h);
-    g(x1, y1) - g(x0, y1) - g(x1, y0) + g(x0, y0)
+/// [`view_factor_rect`] at the emitter's height `H`.
+fn view_factor_at_h(x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
+    view_factor_rect(x0, x1, y0, y1, f64::from(H))
 }
 
 /// A floor (material 0) at z = 0, the emitter square (material 1, u along +y, v along +x) at
@@ -91,8 +88,8 @@ fn floor_radiance(materials: Vec<Material>, occluder: bool, n: u32, seed: u64) -
 #[test]
 fn alpha_shadows_and_emitters_match_view_factors() {
     let n = 400_000;
-    let f_full = view_factor_rect(-0.5, 0.5, -0.5, 0.5);
-    let f_band = view_factor_rect(-0.5, -0.25, -0.5, 0.5);
+    let f_full = view_factor_at_h(-0.5, 0.5, -0.5, 0.5);
+    let f_band = view_factor_at_h(-0.5, -0.25, -0.5, 0.5);
     let rl = f64::from(RHO) * f64::from(LE);
     let floor = lambert(RHO, 0.0);
     let emitter = lambert(0.0, LE);
@@ -145,7 +142,7 @@ fn alpha_shadows_and_emitters_match_view_factors() {
     // Three quarters of the light samples land on the cut-out part: more paths for 1%.
     let masked_emitter = with_alpha(emitter.clone(), mask, true);
     let got = floor_radiance(vec![floor, masked_emitter], false, 3 * n / 2, 25);
-    let f_emitting = view_factor_rect(-0.5, 0.5, -0.5, -0.25);
+    let f_emitting = view_factor_at_h(-0.5, 0.5, -0.5, -0.25);
     assert_agrees("MASK emitter", got, rl * f_emitting);
 }
 

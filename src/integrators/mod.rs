@@ -26,6 +26,8 @@ pub mod restir;
 pub mod restir_di;
 pub mod restir_gi;
 pub mod reuse;
+#[cfg(test)]
+mod texel_tests;
 
 pub use iteration::{Iterate, View};
 pub use path::{PathSettings, PathTracer};

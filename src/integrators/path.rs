@@ -396,6 +396,13 @@ pub(crate) mod tests {
         (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
     }
 
+    /// View factor from a differential area at the origin (normal +z) to the rectangle
+    /// `[x0, x1] × [y0, y1]` at height `h` parallel to it, by superposing corner configurations.
+    pub(crate) fn view_factor_rect(x0: f64, x1: f64, y0: f64, y1: f64, h: f64) -> f64 {
+        let g = |x: f64, y: f64| x.signum() * y.signum() * view_factor_corner(x.abs(), y.abs(), h);
+        g(x1, y1) - g(x0, y1) - g(x1, y0) + g(x0, y0)
+    }
+
     /// Diffuse floor (albedo ρ) under a parallel emissive square (radiance Le) facing it: the
     /// reflected radiance at the floor point under the square's centre is exactly ρ·Le·F, F the
     /// point-to-square view factor. Max depth 1 (direct light only), both light samplers.

@@ -7,10 +7,13 @@
 //! Densities follow RESTIR's notation: a light point is sampled in area measure
 //! ([`LightSet::sample_point`] / [`LightSet::pdf_area`]); seen from a receiver it is converted to
 //! solid angle ([`LightSet::sample_li`] / [`LightSet::pdf_li_solid_angle`]). Punctual lights are
-//! discrete: their single point has probability mass 1 and is flagged `is_delta`.
+//! discrete: their single point has probability mass 1 and is flagged `is_delta`. Points on a
+//! triangle are uniform by area, except on a textured emitter, which is sampled by texel
+//! ([`texel`], [`EmitterSampling`]): there the density depends on the point.
 
 pub mod punctual;
 pub mod sampler;
+pub mod texel;
 pub mod tree;
 pub mod triangle;
 
@@ -29,12 +32,56 @@ use rayon::prelude::*;
 use crate::sampling::warp::{pdf_uniform_triangle, sample_uniform_triangle};
 use crate::scene::{PunctualKind, PunctualLight, Scene};
 
+/// How points are drawn on an emissive triangle whose material has an emissive texture.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum EmitterSampling {
+    /// By texel (the default): cells of the triangle in proportion to the emission they hold,
+    /// and the triangle's power from the texels it covers ([`texel`]).
+    #[default]
+    Texel,
+    /// Uniformly by area, with the power of the texture's mean: how every emitter was sampled
+    /// before texel sampling (for comparisons).
+    Uniform,
+}
+
+impl EmitterSampling {
+    /// Every kind, in the order the CLI lists them.
+    pub const ALL: [EmitterSampling; 2] = [EmitterSampling::Texel, EmitterSampling::Uniform];
+
+    /// The kind's name as parsed by [`FromStr`](std::str::FromStr).
+    pub fn name(self) -> &'static str {
+        match self {
+            EmitterSampling::Texel => "texel",
+            EmitterSampling::Uniform => "uniform",
+        }
+    }
+}
+
+impl std::fmt::Display for EmitterSampling {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for EmitterSampling {
+    type Err = LightError;
+    fn from_str(s: &str) -> Result<Self, LightError> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| LightError::UnknownEmitterSampling(s.to_string()))
+    }
+}
+
 /// Errors of the lights module seen by users.
 #[derive(Debug, thiserror::Error, Clone, PartialEq, Eq)]
 pub enum LightError {
     /// A light sampler name that is not one of `uniform`, `power`, `tree`.
     #[error("unknown light sampler '{0}' (expected 'uniform', 'power' or 'tree')")]
     UnknownSampler(String),
+    /// An emitter sampling name that is not one of `texel`, `uniform`.
+    #[error("unknown emitter sampling '{0}' (expected 'texel' or 'uniform')")]
+    UnknownEmitterSampling(String),
 }
 
 /// Luminance of a linear Rec. 709 / sRGB colour: `0.2126 R + 0.7152 G + 0.0722 B`.
@@ -64,7 +111,7 @@ pub struct LightPoint {
 pub struct LightPointSample {
     /// The sampled point.
     pub point: LightPoint,
-    /// Area-measure density of `point` given the light (1/area for triangles); for a delta
+    /// Area-measure density of `point` given the light ([`LightSet::pdf_area`]); for a delta
     /// (punctual) light, the probability mass 1 of its only point.
     pub pdf_area: f32,
     /// True for punctual lights: `pdf_area` is a mass, not a density.
@@ -161,6 +208,8 @@ pub struct LightSet {
     mesh_rank: Vec<Vec<u32>>,
     /// Radius of the sphere bounding the scene (for directional light power).
     scene_radius: f32,
+    /// The cells of textured emitters (empty with [`EmitterSampling::Uniform`]).
+    texel: texel::TexelTables,
 }
 
 /// The emitting triangles of `mesh` (materials in range and emissive, vertices in range,
@@ -215,8 +264,14 @@ impl LightSet {
     ///
     /// A triangle emits when its material's emissive factor is non-zero; triangles with zero
     /// object-space area, out-of-range indices or materials are skipped, as are instances whose
-    /// mesh index is out of range or whose transform is singular or not finite.
+    /// mesh index is out of range or whose transform is singular or not finite. Textured
+    /// emitters are sampled by texel ([`EmitterSampling::default`]).
     pub fn new(scene: &Scene) -> LightSet {
+        Self::with_emitter_sampling(scene, EmitterSampling::default())
+    }
+
+    /// [`Self::new`] with textured emitters sampled as `sampling` says.
+    pub fn with_emitter_sampling(scene: &Scene, sampling: EmitterSampling) -> LightSet {
         // Per mesh: its emitters, and each triangle's rank among them.
         let mesh_emitters: Vec<Vec<u32>> = scene
             .meshes
@@ -299,12 +354,17 @@ impl LightSet {
             0.0
         };
 
+        let texel = match sampling {
+            EmitterSampling::Texel => texel::TexelTables::new(scene, &mesh_emitters),
+            EmitterSampling::Uniform => texel::TexelTables::default(),
+        };
         LightSet {
             triangles,
             punctual: scene.lights.clone(),
             instance_base,
             mesh_rank,
             scene_radius,
+            texel,
         }
     }
 
@@ -356,7 +416,20 @@ impl LightSet {
         (rank != NO_LIGHT).then(|| base + rank)
     }
 
-    /// Samples a point on `light` uniformly by area from `u` in [0, 1)²; for a punctual light,
+    /// The mesh and emitter rank of triangle light `light` when some emitter is textured (the
+    /// key of its texel table).
+    #[inline]
+    fn texel_key(&self, light: u32) -> Option<(u32, u32)> {
+        if self.texel.is_empty() {
+            return None;
+        }
+        let tri = self.triangle(light)?;
+        let &(base, mesh) = self.instance_base.get(tri.instance as usize)?;
+        Some((mesh, light.checked_sub(base)?))
+    }
+
+    /// Samples a point on `light` from `u` in [0, 1)²: on a triangle uniformly by area, or by
+    /// texel on a textured emitter with more than one cell ([`texel`]); for a punctual light,
     /// its only point (mass 1, `is_delta`). `None` for an index out of range or a triangle of
     /// zero area.
     pub fn sample_point(&self, light: u32, u: Vec2) -> Option<LightPointSample> {
@@ -364,16 +437,22 @@ impl LightSet {
             if tri.area <= 0.0 {
                 return None;
             }
-            let b = sample_uniform_triangle(u);
-            let bary = Vec2::new(b.y, b.z);
+            let by_texel = self
+                .texel_key(light)
+                .and_then(|(mesh, rank)| self.texel.sample_bary(mesh, rank, u));
+            let bary = by_texel.unwrap_or_else(|| {
+                let b = sample_uniform_triangle(u);
+                Vec2::new(b.y, b.z)
+            });
+            let point = LightPoint {
+                light,
+                bary,
+                p: tri.position(bary),
+                n: tri.n,
+            };
             return Some(LightPointSample {
-                point: LightPoint {
-                    light,
-                    bary,
-                    p: tri.position(bary),
-                    n: tri.n,
-                },
-                pdf_area: pdf_uniform_triangle(tri.area),
+                point,
+                pdf_area: self.pdf_area(&point),
                 is_delta: false,
             });
         }
@@ -385,11 +464,22 @@ impl LightSet {
         })
     }
 
-    /// Density of [`Self::sample_point`] for any point of `light`: 1/area for triangles (0 for
-    /// a zero-area one), the mass 1 for punctual lights, 0 for an index out of range.
-    pub fn pdf_area(&self, light: u32) -> f32 {
+    /// Density of [`Self::sample_point`] at `point` (its light and barycentrics): 1/area for
+    /// triangles sampled uniformly (0 for a zero-area one), `P(cell) · n² / area` for one
+    /// sampled by texel, the mass 1 for punctual lights, 0 for an index out of range.
+    pub fn pdf_area(&self, point: &LightPoint) -> f32 {
+        let light = point.light;
         match self.triangle(light) {
-            Some(tri) if tri.area > 0.0 => pdf_uniform_triangle(tri.area),
+            Some(tri) if tri.area > 0.0 => {
+                let uniform = pdf_uniform_triangle(tri.area);
+                match self
+                    .texel_key(light)
+                    .and_then(|(mesh, rank)| self.texel.pdf_relative(mesh, rank, point.bary))
+                {
+                    Some(relative) => relative * uniform,
+                    None => uniform,
+                }
+            }
             Some(_) => 0.0,
             None => {
                 if self.is_delta(light) {
@@ -485,8 +575,8 @@ impl LightSet {
     }
 
     /// Samples a point on `light` as seen from the receiver `q` (see [`LightLiSample`]): for
-    /// triangles, uniformly by area and converted to solid angle at `q`; for punctual lights,
-    /// their point with mass 1.
+    /// triangles, by [`Self::sample_point`] and converted to solid angle at `q`; for punctual
+    /// lights, their point with mass 1.
     ///
     /// `None` when nothing arrives at `q` from the sampled point (see [`Self::li`]). A caller
     /// doing RIS counts such a draw as a candidate of weight 0.
@@ -518,13 +608,16 @@ impl LightSet {
         if self.triangle(light).is_none() {
             return 0.0;
         }
-        area_to_solid_angle(self.pdf_area(light), point, q)
+        area_to_solid_angle(self.pdf_area(point), point, q)
     }
 
     /// Power estimate of `light` (the quantity [`PowerLightSampler`] samples by):
-    /// - triangles: area · luminance(average emission) · (2 if double-sided), the average
-    ///   emission being the factor times the mean of the emissive texture's decoded texels (a
-    ///   fair estimate when uvs cover the texture uniformly);
+    /// - triangles: area · luminance(average emission) · (2 if double-sided); without an
+    ///   emissive texture the average emission is the factor; with one it is the mean over the
+    ///   triangle of the emission (coverage included) by quadrature, at least
+    ///   [`texel::POWER_FLOOR`] times the texture's mean ([`texel`]); with
+    ///   [`EmitterSampling::Uniform`] it is the factor times the mean of the texture's decoded
+    ///   texels;
     /// - point lights: luminance(I) · 4π; spot lights: luminance(I) times the falloff-weighted
     ///   solid angle of the cone ([`spot_solid_angle`]); the range window is ignored;
     /// - directional lights: luminance(E) · π r², r the radius of the sphere bounding the scene.
@@ -534,7 +627,10 @@ impl LightSet {
         if let Some(tri) = self.triangle(light) {
             return scene.materials.get(tri.material as usize).map_or(0.0, |m| {
                 let sides = if m.double_sided { 2.0 } else { 1.0 };
-                tri.area * luminance(m.average_emission(&scene.textures)) * sides
+                match self.texel_mean(light) {
+                    Some(mean) => tri.area * mean * sides,
+                    None => tri.area * luminance(m.average_emission(&scene.textures)) * sides,
+                }
             });
         }
         self.punctual(light)
@@ -555,12 +651,22 @@ impl LightSet {
         let mut powers: Vec<f32> = self
             .triangles
             .par_iter()
-            .map(|t| {
-                t.area
-                    * radiance_power
+            .enumerate()
+            .map(|(l, t)| match self.texel_mean(l as u32) {
+                Some(mean) => {
+                    let double_sided = scene
+                        .materials
                         .get(t.material as usize)
-                        .copied()
-                        .unwrap_or(0.0)
+                        .is_some_and(|m| m.double_sided);
+                    t.area * mean * if double_sided { 2.0 } else { 1.0 }
+                }
+                None => {
+                    t.area
+                        * radiance_power
+                            .get(t.material as usize)
+                            .copied()
+                            .unwrap_or(0.0)
+                }
             })
             .collect();
         powers.extend(
@@ -570,6 +676,36 @@ impl LightSet {
         );
         powers
     }
+}
+
+impl LightSet {
+    /// The mean emitted luminance of textured triangle light `light` from its texel table.
+    fn texel_mean(&self, light: u32) -> Option<f32> {
+        let (mesh, rank) = self.texel_key(light)?;
+        self.texel.mean(mesh, rank)
+    }
+
+    /// What texel sampling holds: textured emitters with more than one cell (per mesh
+    /// triangle: instances share them), their cells, and the bytes of all texel tables.
+    pub fn texel_stats(&self) -> TexelStats {
+        let (emitters, cells) = self.texel.tabled();
+        TexelStats {
+            emitters,
+            cells,
+            bytes: self.texel.bytes(),
+        }
+    }
+}
+
+/// See [`LightSet::texel_stats`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TexelStats {
+    /// Mesh triangles with a cell table (more than one cell).
+    pub emitters: usize,
+    /// Cells of all tables.
+    pub cells: usize,
+    /// Bytes of the texel tables (CDFs, per-emitter records and the rank index).
+    pub bytes: usize,
 }
 
 /// The only point of a punctual light (see [`LightPoint`] for what `p` and `n` hold).

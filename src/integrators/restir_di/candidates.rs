@@ -205,7 +205,7 @@ pub(crate) fn initial_reservoir(
                 continue;
             };
             let p_hat = crate::integrators::domain::target_of(c.f);
-            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(point.light);
+            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(&point);
             let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);
             if r.update(DiSample { point, emission }, w, u_select) {

@@ -821,3 +821,54 @@ fn pass_times_are_recorded() {
         t.total()
     );
 }
+
+/// ReSTIR DI's initial candidates at the floor point under an emitter whose texture is black
+/// but for one texel (nothing occludes, so `f · W` estimates the direct light): light
+/// candidates by texel and BSDF candidates, combined by the RIS weights of `candidates.rs`
+/// whose light density is `pmf · pdf_area(point)`, match the exact ρ·Le·F of that texel, for
+/// every light sampler. Negative control: the same estimates fail against a value 1% off.
+#[test]
+fn candidates_match_the_bright_texel_view_factor() {
+    use crate::integrators::gbuffer::GBufferTexel;
+    use crate::integrators::path::tests::assert_agrees;
+    use crate::integrators::texel_tests::{one_texel_expected, one_texel_scene};
+    use crate::lights::LightSamplerKind;
+    use crate::sampling::Rng;
+    let world = World::new(one_texel_scene()).expect("world");
+    let texel = GBufferTexel {
+        hit: true,
+        p: Vec3::ZERO,
+        ng: Vec3::Z,
+        ns: Vec3::Z,
+        wo: Vec3::Z,
+        depth: 0.4,
+        material: 0,
+        ..GBufferTexel::default()
+    };
+    let domain = crate::integrators::domain::Domain::from_texel(&world, &texel).expect("domain");
+    let expected = one_texel_expected();
+    let n = 100_000u32;
+    for kind in LightSamplerKind::ALL {
+        let sampler = kind.build(&world.scene, &world.lights);
+        let (mut s, mut s2) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            let mut rng = Rng::for_key(77, &[kind as u64, i as u64]);
+            let (r, _) = super::candidates::initial_reservoir(
+                &world, &*sampler, None, &domain, 4, 1, &mut rng,
+            );
+            let v = r
+                .contribution_at(&world, &domain)
+                .map_or(0.0, |(_, c)| f64::from(c.f.y * r.reservoir.big_w));
+            s += v;
+            s2 += v * v;
+        }
+        let mean = s / f64::from(n);
+        let se = ((s2 / f64::from(n) - mean * mean).max(0.0) / f64::from(n)).sqrt();
+        assert_agrees(&format!("{kind:?}"), (mean, se), expected);
+        let z_off = (mean - 1.01 * expected) / se;
+        assert!(
+            z_off.abs() > 4.0,
+            "negative control: {mean} ± {se} passed for 1.01 × {expected}"
+        );
+    }
+}
