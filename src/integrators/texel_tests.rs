@@ -45,14 +45,24 @@ pub(crate) fn one_texel_scene() -> Scene {
     scene_of(mesh, vec![lambert(RHO, 0.0), emitter], vec![texture])
 }
 
-/// The reflected radiance at the floor point under the emitter's centre: ρ·Le·F of the bright
-/// texel's square (u = x/8 along y, v along x from the corner (−½, −½)).
-pub(crate) fn one_texel_expected() -> f64 {
+/// The reflected radiance at the floor point under the emitter's centre if texel `(x, y)` alone
+/// emitted: ρ·Le·F of its square (u = x/8 along y, v along x from the corner (−½, −½)).
+pub(crate) fn texel_expected((x, y): (u32, u32)) -> f64 {
     let s = f64::from(SIZE);
-    let (tx, ty) = (f64::from(TEXEL.0), f64::from(TEXEL.1));
+    let (tx, ty) = (f64::from(x), f64::from(y));
     let (y0, x0) = (-0.5 + tx / s, -0.5 + ty / s);
     let f = view_factor_rect(x0, x0 + 1.0 / s, y0, y0 + 1.0 / s, f64::from(H));
     f64::from(RHO) * f64::from(LE) * f
+}
+
+/// [`texel_expected`] of the scene's bright texel.
+pub(crate) fn one_texel_expected() -> f64 {
+    texel_expected(TEXEL)
+}
+
+/// [`texel_expected`] of the bright texel's neighbour in v, farther from the floor point (a negative control's value).
+pub(crate) fn neighbour_expected() -> f64 {
+    texel_expected((TEXEL.0, TEXEL.1 + 1))
 }
 
 /// The path tracer (NEE by texel, BSDF sampling, MIS) at max depth 1 with every light sampler
@@ -72,7 +82,7 @@ fn path_tracer_matches_the_bright_texel_view_factor() {
                 ..PathSettings::default()
             },
         );
-        let got = estimate(&tracer, ray, 200_000, 31);
+        let got = estimate(&tracer, ray, 500_000, 31);
         assert_agrees(&format!("{kind:?}, one bright texel"), got, expected);
     }
 

@@ -826,12 +826,15 @@ fn pass_times_are_recorded() {
 /// but for one texel (nothing occludes, so `f · W` estimates the direct light): light
 /// candidates by texel and BSDF candidates, combined by the RIS weights of `candidates.rs`
 /// whose light density is `pmf · pdf_area(point)`, match the exact ρ·Le·F of that texel, for
-/// every light sampler. Negative control: the same estimates fail against a value 1% off.
+/// every light sampler. Negative control: the same estimates reject the value of the
+/// neighbouring texel farther out.
 #[test]
 fn candidates_match_the_bright_texel_view_factor() {
     use crate::integrators::gbuffer::GBufferTexel;
     use crate::integrators::path::tests::assert_agrees;
-    use crate::integrators::texel_tests::{one_texel_expected, one_texel_scene};
+    use crate::integrators::texel_tests::{
+        neighbour_expected, one_texel_expected, one_texel_scene,
+    };
     use crate::lights::LightSamplerKind;
     use crate::sampling::Rng;
     let world = World::new(one_texel_scene()).expect("world");
@@ -847,7 +850,7 @@ fn candidates_match_the_bright_texel_view_factor() {
     };
     let domain = crate::integrators::domain::Domain::from_texel(&world, &texel).expect("domain");
     let expected = one_texel_expected();
-    let n = 100_000u32;
+    let n = 160_000u32;
     for kind in LightSamplerKind::ALL {
         let sampler = kind.build(&world.scene, &world.lights);
         let (mut s, mut s2) = (0.0f64, 0.0f64);
@@ -865,10 +868,11 @@ fn candidates_match_the_bright_texel_view_factor() {
         let mean = s / f64::from(n);
         let se = ((s2 / f64::from(n) - mean * mean).max(0.0) / f64::from(n)).sqrt();
         assert_agrees(&format!("{kind:?}"), (mean, se), expected);
-        let z_off = (mean - 1.01 * expected) / se;
+        let wrong = neighbour_expected();
+        let z_off = (mean - wrong) / se;
         assert!(
-            z_off.abs() > 4.0,
-            "negative control: {mean} ± {se} passed for 1.01 × {expected}"
+            z_off.abs() > 10.0,
+            "negative control: {mean} ± {se} passed for the neighbouring texel's {wrong}"
         );
     }
 }

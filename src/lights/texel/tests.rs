@@ -81,8 +81,9 @@ fn one_bright_texel_pdf_is_consistent() {
     let scene = textured_square(one_texel(8, 5, 2, 1.0));
     let lights = LightSet::new(&scene);
     let stats = lights.texel_stats();
-    // 32 texels per triangle: 6 cells per side.
-    assert_eq!((stats.emitters, stats.cells), (2, 72), "{stats:?}");
+    // 32 texels per triangle: 6 cells per side; the other triangle (u < v) is dark even
+    // through the bilinear filter, so it keeps uniform sampling.
+    assert_eq!((stats.emitters, stats.cells), (1, 36), "{stats:?}");
     let tri = *lights.triangle(0).expect("light 0");
     let area = f64::from(tri.area);
     let n = 6;
@@ -194,7 +195,8 @@ fn tables_are_shared_capped_and_absent_without_textures() {
     });
     let lights = LightSet::new(&scene);
     assert_eq!(lights.triangle_count(), 4);
-    assert_eq!(lights.texel_stats().emitters, 2);
+    // The bright triangle's table, once for both instances.
+    assert_eq!(lights.texel_stats().emitters, 1);
     let bary = Vec2::new(0.7, 0.2);
     let small = lights.pdf_area(&lights.triangle_point(0, bary).expect("light 0"));
     let big = lights.pdf_area(&lights.triangle_point(2, bary).expect("light 2"));
