@@ -477,8 +477,8 @@ fn bench(args: BenchArgs) -> Result<()> {
 
 #[derive(Args)]
 struct GenerateArgs {
-    /// Which scene: default, cornell-box, punctual-lights, textured-emitter, many-light-room,
-    /// glossy, window-room, or many-lights (with --emissive); or test-scenes: every scene
+    /// Which scene: default, cornell-box, punctual-lights, textured-emitter, one-texel-emitter,
+    /// many-light-room, glossy, window-room, or many-lights (with --emissive); or test-scenes: every scene
     /// checked in under scenes/, written into the folder --output.
     #[arg(long, default_value = "many-lights")]
     kind: String,
@@ -736,6 +736,7 @@ fn generate(args: GenerateArgs) -> Result<()> {
         "cornell-box" => g::cornell_box(),
         "punctual-lights" => g::punctual_lights(),
         "textured-emitter" => g::textured_emitter(),
+        "one-texel-emitter" => g::one_texel_emitter(),
         "many-light-room" => g::many_light_room(),
         "glossy" => g::glossy(),
         "window-room" => g::window_room(),

@@ -19,6 +19,7 @@
 //! | [`cornell_box`] | the classic diffuse box with one ceiling emitter and two instanced boxes |
 //! | [`punctual_lights`] | point, spot and directional lights, no emissive geometry |
 //! | [`textured_emitter`] | an emitter whose radiance is a checker texture |
+//! | [`one_texel_emitter`] | an emitter whose texture is black but for one texel |
 //! | [`many_light_room`] | a room with 320 small emitters over two decades of radiance |
 //! | [`glossy`] | a rough metallic floor and a rough dielectric sphere |
 //! | [`softbox_among_lamps`] | a dim softbox among bright lamps that light nothing seen: robustness |
@@ -38,7 +39,9 @@ mod window_room;
 pub use default_room::default_scene;
 pub use many_lights::{many_lights, MANY_LIGHTS_POWER};
 pub use softbox::{softbox_among_lamps, LAMP_RADIANCE, SOFTBOX_RADIANCE};
-pub use test_scenes::{cornell_box, glossy, many_light_room, punctual_lights, textured_emitter};
+pub use test_scenes::{
+    cornell_box, glossy, many_light_room, one_texel_emitter, punctual_lights, textured_emitter,
+};
 pub use window_room::window_room;
 
 use std::f32::consts::{PI, TAU};

@@ -168,12 +168,43 @@ fn checker_texture() -> Texture {
 /// 8 × 8 white/blue checker texture (`scene.textures[0]`, sRGB-encoded, nearest filtering).
 /// Camera "below" looks up at the emitter and the floor it lights.
 pub fn textured_emitter() -> Scene {
+    emitter_over_floor(checker_texture(), "checker_light", 4.0)
+}
+
+/// [`textured_emitter`] with a 16 × 16 texture that is black but for one white texel (10, 5)
+/// (nearest filtering) and a radiance factor of 100: a sign whose light comes from 1/256 of it.
+pub fn one_texel_emitter() -> Scene {
+    let size = 16u32;
+    let texels = (0..size * size)
+        .map(|i| {
+            if i == 5 * size + 10 {
+                Vec4::ONE
+            } else {
+                Vec4::new(0.0, 0.0, 0.0, 1.0)
+            }
+        })
+        .collect();
+    let texture = Texture {
+        name: "one_texel".to_string(),
+        width: size,
+        height: size,
+        texels,
+        wrap_s: WrapMode::ClampToEdge,
+        wrap_t: WrapMode::ClampToEdge,
+        nearest: true,
+    };
+    emitter_over_floor(texture, "one_texel_light", 100.0)
+}
+
+/// The scene of [`textured_emitter`] with `texture` as the emissive texture and `radiance` as
+/// the factor.
+fn emitter_over_floor(texture: Texture, name: &str, radiance: f32) -> Scene {
     let mut scene = Scene::default();
-    scene.textures.push(checker_texture());
+    scene.textures.push(texture);
     scene.materials.push(diffuse("floor", Vec3::splat(0.7)));
     scene.materials.push(Material {
         emissive_texture: Some(TextureRef::new(0)),
-        ..emitter("checker_light", Vec3::splat(4.0))
+        ..emitter(name, Vec3::splat(radiance))
     });
 
     let mut floor = MeshBuilder::new("floor");
