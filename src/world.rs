@@ -105,7 +105,12 @@ impl HitFilter for AlphaFilter {
             return true;
         }
         let uvs = interpolate_uvs(mesh, hit.prim, Vec2::new(hit.u, hit.v));
-        hit.u_random < material.coverage(&self.scene.textures, &uvs)
+        let coverage = material.coverage(&self.scene.textures, &uvs);
+        if hit.covered_only {
+            coverage >= 1.0
+        } else {
+            hit.u_random < coverage
+        }
     }
 }
 
@@ -200,6 +205,14 @@ impl World {
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         self.trace.intersect(ray)
+    }
+
+    /// Closest hit along a ray on a surface of full alpha coverage: partly transparent (BLEND)
+    /// surfaces are passed, as are MASK cut-outs (docs/restir.md §14, ReSTIR DI's BSDF
+    /// candidates).
+    #[inline]
+    pub fn intersect_covered(&self, ray: &Ray) -> Option<Hit> {
+        self.trace.intersect_covered(ray)
     }
 
     /// True when something blocks the segment.

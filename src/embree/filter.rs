@@ -27,6 +27,10 @@ pub struct CandidateHit {
     /// triangle and the barycentrics: the same query always gets the same number (Embree may
     /// ask about one hit more than once), and different rays get independent ones.
     pub u_random: f32,
+    /// True when the ray asks for surfaces that stop every ray
+    /// ([`super::TraceScene::intersect_covered`]): the filter keeps the hit only where the
+    /// surface is fully covered, whatever `u_random` says.
+    pub covered_only: bool,
 }
 
 /// Decides which hits on a mesh are kept. Called from Embree's traversal on any thread, so it
@@ -112,11 +116,12 @@ pub(super) unsafe extern "C" fn filter_hits(args: *const sys::RTCFilterFunctionN
         }
         // SAFETY: RTCRayN holds 12 fields of N words (org xyz, tnear, dir xyz, time, tfar,
         // mask, id, flags), RTCHitN at least 8 (Ng xyz, u, v, primID, geomID, instID[0]); i < N.
-        let (org, dir, u, v, prim, instance) = unsafe {
+        let (org, dir, id, u, v, prim, instance) = unsafe {
             let f = |k| f32::from_bits(lane(ray, n, k, i));
             (
                 [f(0), f(1), f(2)],
                 [f(4), f(5), f(6)],
+                lane(ray, n, 10, i),
                 f32::from_bits(lane(hit, n, 3, i)),
                 f32::from_bits(lane(hit, n, 4, i)),
                 lane(hit, n, 5, i),
@@ -129,6 +134,7 @@ pub(super) unsafe extern "C" fn filter_hits(args: *const sys::RTCFilterFunctionN
             u,
             v,
             u_random: hit_random(org, dir, instance, prim, u, v),
+            covered_only: id == super::COVERED_ONLY_ID,
         };
         let keep = catch_unwind(AssertUnwindSafe(|| slot.0.is_opaque(&candidate))).unwrap_or(true);
         if !keep {

@@ -450,7 +450,10 @@ fn intersect_context() -> sys::RTCIntersectContext {
     }
 }
 
-fn raw_ray(r: &Ray) -> sys::RTCRay {
+/// The ray id that asks filters for fully covered surfaces only ([`CandidateHit::covered_only`]).
+const COVERED_ONLY_ID: u32 = 1;
+
+fn raw_ray(r: &Ray, covered_only: bool) -> sys::RTCRay {
     sys::RTCRay {
         org_x: r.origin.x,
         org_y: r.origin.y,
@@ -462,7 +465,7 @@ fn raw_ray(r: &Ray) -> sys::RTCRay {
         time: 0.0,
         tfar: r.tfar,
         mask: u32::MAX,
-        id: 0,
+        id: if covered_only { COVERED_ONLY_ID } else { 0 },
         flags: 0,
     }
 }
@@ -479,8 +482,18 @@ fn empty_hit() -> sys::RTCHit {
 impl TraceScene {
     /// The closest hit along `ray`, if any.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_as(ray, false)
+    }
+
+    /// The closest hit along `ray` on a surface that stops every ray: hits that a mesh's
+    /// [`HitFilter`] gives a coverage below 1 are passed (see [`CandidateHit::covered_only`]).
+    pub fn intersect_covered(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_as(ray, true)
+    }
+
+    fn intersect_as(&self, ray: &Ray, covered_only: bool) -> Option<Hit> {
         let mut rh = sys::RTCRayHit {
-            ray: raw_ray(ray),
+            ray: raw_ray(ray, covered_only),
             hit: empty_hit(),
         };
         #[cfg(embree3)]
@@ -506,7 +519,7 @@ impl TraceScene {
 
     /// True when something blocks `ray` within `[tnear, tfar]`.
     pub fn occluded(&self, ray: &Ray) -> bool {
-        let mut r = raw_ray(ray);
+        let mut r = raw_ray(ray, false);
         #[cfg(embree3)]
         {
             let mut ctx = intersect_context();

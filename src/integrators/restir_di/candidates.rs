@@ -217,7 +217,8 @@ pub(crate) fn initial_reservoir(
     (out, rays)
 }
 
-/// Samples the BSDF and traces the direction; the emitter point it hits, if any.
+/// Samples the BSDF and traces the direction; the emitter point it hits, if any, passing every
+/// surface that is not fully covered (docs/restir.md §14).
 fn bsdf_candidate(
     world: &World,
     bsdf: &Bsdf,
@@ -236,7 +237,9 @@ fn bsdf_candidate(
         bs.wi,
         f32::INFINITY,
     );
-    let hit = world.intersect(&ray)?;
+    // Only fully covered surfaces stop the ray: a BSDF candidate seen through a partly
+    // transparent surface would have a density the resampling weight cannot know (§14).
+    let hit = world.intersect_covered(&ray)?;
     let light = world.lights.light_of_hit(hit.instance, hit.prim)?;
     world.lights.triangle_point(light, Vec2::new(hit.u, hit.v))
 }

@@ -91,14 +91,17 @@ impl Domain {
     }
 
     /// Density in area measure at `y` of sampling a direction with the BSDF and hitting `y`
-    /// (unshadowed): `pdf_solid_angle · |cos θ_x| / d²` times the probability that the ray
-    /// stops at `y` (its alpha coverage, docs/restir.md §14). 0 for punctual lights.
+    /// (unshadowed): `pdf_solid_angle · |cos θ_x| / d²` where `y` is fully covered, 0 where its
+    /// alpha coverage is below 1, since the BSDF candidate's ray passes such points
+    /// (docs/restir.md §14). 0 for punctual lights.
     pub(crate) fn pdf_bsdf_area(&self, world: &World, y: &LightPoint, c: &Contribution) -> f32 {
-        if world.lights.is_delta(y.light) || !c.dist.is_finite() {
+        if world.lights.is_delta(y.light)
+            || !c.dist.is_finite()
+            || world.lights.coverage(&world.scene, y) < 1.0
+        {
             return 0.0;
         }
         self.bsdf.pdf_with(&self.wo_terms, c.wi) * y.n.dot(c.wi).abs() / (c.dist * c.dist)
-            * world.lights.coverage(&world.scene, y)
     }
 }
 

@@ -250,14 +250,14 @@ fn check_scene(name: &str, scene: Scene) {
     );
 }
 
-/// A large BLEND emitter (opacity 0.5) just above a diffuse floor, where BSDF candidates carry
-/// much of the weight: light candidates carry emission × opacity, BSDF candidates reach the
-/// emitter with probability 0.5 and their density says so (docs/restir.md §14). With BSDF
-/// candidates (the defaults, and two of them) ReSTIR DI agrees with the path tracer. Leaving the
-/// opacity out of `pdf_bsdf_area` fails this test (measured: frame −1.1% at z = −18 with the
-/// defaults, −2.1% at z = −43 with two candidates).
-#[test]
-fn converges_to_the_path_tracer_with_a_blend_emitter() {
+/// A diffuse floor (10 × 10 at z = 0) under a 2 × 2 emitter at height 1 facing down, seen by a
+/// camera at `camera_z` looking down; `emitter` is the emitter's material and `occluder`, when
+/// given, the material of a 1 × 1 quad at height 0.6 between the two.
+pub(crate) fn blend_scene(
+    emitter: crate::materials::Material,
+    occluder: Option<crate::materials::Material>,
+    camera_z: f32,
+) -> Scene {
     use crate::integrators::path::tests::{lambert, one_instance, quad};
     let mut mesh = crate::scene::Mesh::default();
     quad(
@@ -274,19 +274,32 @@ fn converges_to_the_path_tracer_with_a_blend_emitter() {
         Vec3::X * 2.0,
         1,
     );
-    let emitter = crate::materials::Material {
-        base_color: glam::Vec4::new(0.0, 0.0, 0.0, 0.5),
-        alpha_mode: crate::materials::AlphaMode::Blend,
-        ..lambert(0.0, 1.0)
-    };
-    let mut scene = one_instance(mesh, vec![lambert(0.7, 0.0), emitter]);
+    let mut materials = vec![lambert(0.7, 0.0), emitter];
+    if let Some(occluder) = occluder {
+        quad(&mut mesh, Vec3::new(-0.5, -0.5, 0.6), Vec3::Y, Vec3::X, 2);
+        materials.push(occluder);
+    }
+    let mut scene = one_instance(mesh, materials);
     scene.cameras.push(Camera {
         name: "down".into(),
-        world_from_camera: glam::Affine3A::from_translation(Vec3::new(0.0, 0.0, 0.9)),
+        world_from_camera: glam::Affine3A::from_translation(Vec3::new(0.0, 0.0, camera_z)),
         yfov: 1.0,
     });
-    let r = reference(scene, REF_SPP);
-    let configs = [
+    scene
+}
+
+/// A material of opacity `alpha` in BLEND mode with emission `emission`.
+pub(crate) fn blend_material(alpha: f32, emission: f32) -> crate::materials::Material {
+    crate::materials::Material {
+        base_color: glam::Vec4::new(0.0, 0.0, 0.0, alpha),
+        alpha_mode: crate::materials::AlphaMode::Blend,
+        ..crate::integrators::path::tests::lambert(0.0, emission)
+    }
+}
+
+/// The configurations the BLEND tests run: the defaults, and two BSDF candidates at every hit.
+fn blend_configs() -> [(&'static str, RestirDiSettings, u32); 2] {
+    [
         ("defaults", RestirDiSettings::default(), ITERATIONS),
         (
             "2 BSDF candidates, radius 3",
@@ -297,20 +310,88 @@ fn converges_to_the_path_tracer_with_a_blend_emitter() {
             },
             2 * ITERATIONS,
         ),
-    ];
-    let mut failures = Vec::new();
-    for (label, rs, iterations) in configs {
-        let (worst, rel, f) = compare(&r, &rs, iterations, MisFault::None);
-        println!(
-            "blend emitter / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
-            100.0 * rel
-        );
-        failures.extend(
-            f.into_iter()
-                .map(|f| format!("blend emitter / {label}: {f}")),
-        );
+    ]
+}
+
+/// Runs [`blend_configs`] on `r`'s scene, with `scale` times their iterations, and compares
+/// them with `r` and with each of `others` (references of other scenes): the failures against
+/// each, labelled.
+fn blend_failures(
+    name: &str,
+    r: &Reference,
+    others: &[(&str, &Reference)],
+    scale: u32,
+) -> Vec<Vec<String>> {
+    let mut failures = vec![Vec::new(); 1 + others.len()];
+    for (label, rs, iterations) in blend_configs() {
+        let runs = restir_runs(r, &rs, scale * iterations, MisFault::None);
+        let against = std::iter::once((name, r)).chain(others.iter().copied());
+        for ((reference_name, reference), out) in against.zip(failures.iter_mut()) {
+            let (worst, rel, f) = compare_runs(reference, &runs, true, MAX_REL_SE);
+            println!(
+                "{reference_name} / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
+                100.0 * rel
+            );
+            out.extend(
+                f.into_iter()
+                    .map(|f| format!("{reference_name} / {label}: {f}")),
+            );
+        }
     }
+    failures
+}
+
+/// A large BLEND emitter (opacity 0.5) just above a diffuse floor: light candidates carry
+/// emission × opacity, and BSDF candidates, whose ray passes surfaces that are not fully
+/// covered, never land on it, so their density there is 0 (docs/restir.md §14). With BSDF
+/// candidates (the defaults, and two of them) ReSTIR DI agrees with the path tracer. Claiming
+/// the BSDF density of an opaque emitter there fails this test (measured: frame −2.1% at
+/// z = −33 with the defaults, −4.2% at z = −80 with two candidates).
+#[test]
+fn converges_to_the_path_tracer_with_a_blend_emitter() {
+    let scene = blend_scene(blend_material(0.5, 1.0), None, 0.9);
+    let r = reference(scene, REF_SPP);
+    let failures = blend_failures("blend emitter", &r, &[], 1).concat();
     assert!(failures.is_empty(), "biased:\n{}", failures.join("\n"));
+}
+
+/// A BLEND occluder (opacity 0.5) between a floor and an opaque emitter: the camera below the
+/// occluder sees the floor in its half shadow. A BSDF candidate found through the occluder
+/// would have the transmittance in its density and again in its shadow ray; the candidates'
+/// ray passes the occluder instead (docs/restir.md §14), and ReSTIR DI agrees with the path
+/// tracer. The BSDF candidates of a ray that stops at the occluder with probability 0.5 (the
+/// closest-hit query of camera and bounce rays) fail this test (measured: frame −0.81% at
+/// z = −5.4 with the defaults, −1.45% at z = −12 with two candidates); so does a reference whose
+/// occluder has opacity 0.51 (2% less transmittance, a 1.2–1.3% darker image: z = 8–11), the
+/// negative control kept here.
+#[test]
+fn converges_to_the_path_tracer_behind_a_blend_occluder() {
+    let scene = |alpha| {
+        blend_scene(
+            crate::integrators::path::tests::lambert(0.0, 1.0),
+            Some(blend_material(alpha, 0.0)),
+            0.5,
+        )
+    };
+    // Twice the iterations: the occluder's stochastic transparency adds noise.
+    let r = reference(scene(0.5), 2 * REF_SPP);
+    let wrong = reference(scene(0.51), 2 * REF_SPP);
+    let failures = blend_failures(
+        "blend occluder",
+        &r,
+        &[("blend occluder against opacity 0.51", &wrong)],
+        2,
+    );
+    assert!(
+        failures[0].is_empty(),
+        "biased:\n{}",
+        failures[0].join("\n")
+    );
+    assert!(
+        failures[1].len() >= 2,
+        "a 2% error in the transmittance went unnoticed: {:?}",
+        failures[1]
+    );
 }
 
 #[test]

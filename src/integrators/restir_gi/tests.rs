@@ -604,3 +604,28 @@ fn restir_at_max_depth_1_is_restir_di() {
     };
     assert!(zero.validate().is_err());
 }
+
+/// Indirect light under a diffuse BLEND occluder (opacity 0.5, albedo 0.8) between a floor and
+/// a down-facing emitter: GI sample points land on the occluder with probability 0.5 and the
+/// visibility of every reconnection passes it with probability 0.5 (docs/restir.md §14).
+#[test]
+fn gi_converges_to_the_path_tracer_with_a_blend_occluder() {
+    use crate::integrators::restir_di::tests::{blend_material, blend_scene};
+    let occluder = crate::materials::Material {
+        base_color: glam::Vec4::new(0.8, 0.8, 0.8, 0.5),
+        ..blend_material(0.5, 0.0)
+    };
+    let scene = blend_scene(
+        crate::integrators::path::tests::lambert(0.0, 1.0),
+        Some(occluder),
+        0.5,
+    );
+    let configs = vec![config(Pairwise, true, 5, 1)];
+    // Twice the runs and reference samples: the occluder's transparency adds noise.
+    let budget = Budget {
+        runs: 2 * RUNS,
+        ref_spp: 2 * REF_SPP,
+        ..Budget::at(DEPTH, Layer::Indirect)
+    };
+    check_scene("blend occluder", scene, budget, configs, false);
+}
