@@ -453,7 +453,7 @@ pub(crate) mod tests {
     /// (occlusion) and closest-hit rays alike; two layers are independent, (1 − a₁)(1 − a₂).
     /// 400 000 rays: 4 standard errors are below 1% of the transmission. Negative controls: the
     /// same check rejects a transmission 1% off, and the 0.5 that two layers sharing one random
-    /// number would give.
+    /// number would give. `intersect_covered` passes partly transparent layers and no others.
     #[test]
     fn blend_transmits_one_minus_alpha() {
         let n = 400_000;
@@ -480,6 +480,11 @@ pub(crate) mod tests {
                 );
             }
         }
+        // The query for fully covered surfaces passes every partly transparent layer and stops
+        // at an opaque one (opacity 1 in BLEND mode).
+        let rays = |w: &World| transmission(w, 1000, |w, r| w.intersect_covered(r).is_none());
+        assert_eq!(rays(&blend_stack(&[0.3, 0.999])), 1.0);
+        assert_eq!(rays(&blend_stack(&[0.3, 1.0])), 0.0);
         // The same query gives the same answer (deterministic hash).
         let world = blend_stack(&[0.5]);
         let ray = Ray::new(Vec3::new(0.1, 0.2, 1.0), Vec3::NEG_Z, f32::INFINITY);
@@ -529,6 +534,7 @@ pub(crate) mod tests {
                     let ray = Ray::new(p.extend(1.0), Vec3::NEG_Z, f32::INFINITY);
                     let hit = world.intersect(&ray).is_some();
                     assert_eq!(hit, world.occluded(&ray), "queries disagree at uv {uv}");
+                    assert_eq!(hit, world.intersect_covered(&ray).is_some(), "at uv {uv}");
                     assert_eq!(
                         hit,
                         opaque_everywhere || kept(uv),
