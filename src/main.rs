@@ -469,14 +469,22 @@ fn bench(args: BenchArgs) -> Result<()> {
 #[derive(Args)]
 struct GenerateArgs {
     /// Which scene: default, cornell-box, punctual-lights, textured-emitter, many-light-room,
-    /// glossy, window-room, or many-lights (with --emissive); or test-scenes: every scene
-    /// checked in under scenes/, written into the folder --output.
+    /// glossy, window-room, many-lights (with --emissive), or scale (with --triangles,
+    /// --emissive, --instances); or test-scenes: every scene checked in under scenes/, written
+    /// into the folder --output.
     #[arg(long, default_value = "many-lights")]
     kind: String,
-    /// Emissive triangles for --kind many-lights [default: 1000].
+    /// Emissive triangles for --kind many-lights [default: 1000] and scale [default: 100000].
     #[arg(long)]
     emissive: Option<usize>,
-    /// Seed for --kind many-lights [default: 1].
+    /// World triangles for --kind scale, emitters included [default: 1000000].
+    #[arg(long)]
+    triangles: Option<usize>,
+    /// For --kind scale: 1 keeps every triangle unique (one mesh); k > 1 places one tile mesh
+    /// with 1/k of them k times [default: 1].
+    #[arg(long)]
+    instances: Option<usize>,
+    /// Seed for --kind many-lights and scale [default: 1].
     #[arg(long)]
     seed: Option<u64>,
     /// Output .gltf or .glb; a folder for --kind test-scenes.
@@ -571,6 +579,7 @@ fn budget(args: &RenderArgs) -> Result<Budget> {
 }
 
 fn render(args: RenderArgs) -> Result<()> {
+    let started = std::time::Instant::now();
     check_size(args.width, args.height)?;
     let budget = budget(&args)?;
     if !(args.exposure >= 0.0 && args.exposure.is_finite()) {
@@ -598,6 +607,7 @@ fn render(args: RenderArgs) -> Result<()> {
         .map(|p| p.display().to_string())
         .unwrap_or_else(|| "built-in default scene".to_string());
     let scene = load_scene(args.scene.as_deref())?;
+    let loaded = started.elapsed().as_secs_f64();
     for w in &scene.warnings {
         eprintln!("warning: {label}: {w}");
     }
@@ -605,6 +615,7 @@ fn render(args: RenderArgs) -> Result<()> {
         .with_context(|| label.clone())?;
     let integrator = integrator_settings(&args)?;
     let world = World::new(scene).with_context(|| label.clone())?;
+    let built = started.elapsed().as_secs_f64();
     let settings = RenderSettings {
         width: args.width,
         height: args.height,
@@ -629,7 +640,9 @@ fn render(args: RenderArgs) -> Result<()> {
     } else {
         None
     };
+    let mut first_pixel = None;
     let out = integrators::render(&world, &settings, &mut |p| {
+        first_pixel.get_or_insert_with(|| started.elapsed().as_secs_f64());
         if let Some(b) = &bar {
             b.set_position((p.fraction * 1000.0) as u64);
             b.set_message(format!("{} spp", p.iterations_done));
@@ -667,6 +680,12 @@ fn render(args: RenderArgs) -> Result<()> {
     if let Some(line) = pass_times(&out) {
         println!("{line}");
     }
+    println!(
+        "time to first pixel {:.2} s: scene loaded in {loaded:.2} s, world built (Embree and lights) in {:.2} s, first iteration done {:.2} s later",
+        first_pixel.unwrap_or(built),
+        built - loaded,
+        first_pixel.unwrap_or(built) - built
+    );
     if let Some(r) = reference {
         println!(
             "vs {}: RMSE {:.6e}, relMSE {:.6e}",
@@ -709,8 +728,12 @@ fn pass_times(out: &integrators::RenderOutput) -> Option<String> {
 
 fn generate(args: GenerateArgs) -> Result<()> {
     use scene::generate as g;
-    if args.kind != "many-lights" && (args.emissive.is_some() || args.seed.is_some()) {
-        bail!("--emissive and --seed apply to --kind many-lights only");
+    let counted = ["many-lights", "scale"].contains(&args.kind.as_str());
+    if !counted && (args.emissive.is_some() || args.seed.is_some()) {
+        bail!("--emissive and --seed apply to --kind many-lights and scale only");
+    }
+    if args.kind != "scale" && (args.triangles.is_some() || args.instances.is_some()) {
+        bail!("--triangles and --instances apply to --kind scale only");
     }
     if args.kind == "test-scenes" {
         for path in scene::gltf_write::write_test_scenes(&args.output)? {
@@ -733,6 +756,14 @@ fn generate(args: GenerateArgs) -> Result<()> {
             }
             g::many_lights(emissive, args.seed.unwrap_or(1))
         }
+        "scale" => g::scale(
+            g::ScaleCounts {
+                triangles: args.triangles.unwrap_or(1_000_000),
+                emissive: args.emissive.unwrap_or(100_000),
+                instances: args.instances.unwrap_or(1),
+            },
+            args.seed.unwrap_or(1),
+        )?,
         other => bail!("unknown --kind `{other}`"),
     };
     scene::gltf_write::write_gltf(&scene, &args.output)?;

@@ -31,12 +31,14 @@
 
 mod default_room;
 mod many_lights;
+mod scale;
 mod softbox;
 mod test_scenes;
 mod window_room;
 
 pub use default_room::default_scene;
 pub use many_lights::{many_lights, MANY_LIGHTS_POWER};
+pub use scale::{scale, ScaleCounts, ScaleError, SCALE_MAX_TRIANGLES, SCALE_SIDE};
 pub use softbox::{softbox_among_lamps, LAMP_RADIANCE, SOFTBOX_RADIANCE};
 pub use test_scenes::{cornell_box, glossy, many_light_room, punctual_lights, textured_emitter};
 pub use window_room::window_room;
