@@ -340,15 +340,24 @@ fn textured_emission_follows_interpolated_uvs() {
         (seen - Vec3::new(0.0, g, 0.0)).length() < 1e-6,
         "expected green {g}, saw {seen}"
     );
-    // The power uses the texture's mean: area 0.5 × luminance(2 · mean decoded texel).
-    let mean = Vec3::new(1.0, crate::materials::texture::srgb_to_linear(0.5), 0.0);
-    let expected = 0.5 * luminance(mean);
+    // The power integrates the emission over the triangle: u = b1 < ½ (the red texel) on ¾
+    // of its area, the green texel on ¼ (the quadrature's four points split the same way).
+    let expected = 0.5 * (0.75 * luminance(Vec3::new(2.0, 0.0, 0.0)) + 0.25 * luminance(seen));
     let power = lights.power(&scene, 0);
     assert!(
         (power - expected).abs() < 1e-5,
         "power expected {expected}, saw {power}"
     );
     assert_eq!(lights.powers(&scene), vec![power]);
+    // Uniform emitter sampling keeps the texture's mean: 0.5 × luminance(2 · mean texel).
+    let uniform = LightSet::with_emitter_sampling(&scene, EmitterSampling::Uniform);
+    let mean = Vec3::new(1.0, crate::materials::texture::srgb_to_linear(0.5), 0.0);
+    let expected = 0.5 * luminance(mean);
+    let power = uniform.power(&scene, 0);
+    assert!(
+        (power - expected).abs() < 1e-5,
+        "uniform: power expected {expected}, saw {power}"
+    );
 }
 
 #[test]
