@@ -127,7 +127,9 @@ impl<'w> Restir<'w> {
 impl Iterate for Restir<'_> {
     fn iterate(&mut self, view: &View<'_>, iteration: u32, film: &mut Film) -> u64 {
         let world = self.world;
-        if self.surfaces.resize(view.width, view.height) {
+        let temporal =
+            self.di.settings().temporal || self.gi.as_ref().is_some_and(|g| g.settings().temporal);
+        if self.surfaces.resize(view.width, view.height, temporal) {
             self.direct = vec![Vec3::ZERO; view.pixels()];
             self.indirect = vec![Vec3::ZERO; view.pixels()];
         }

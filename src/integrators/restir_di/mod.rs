@@ -147,7 +147,7 @@ impl<'w> RestirDi<'w> {
 
     /// The final reservoirs of the last iteration, row-major.
     pub fn final_reservoirs(&self) -> &[DiReservoir] {
-        &self.reservoirs.previous
+        self.reservoirs.last()
     }
 
     /// This iteration's reservoirs (after [`Self::resample`], the ones shading uses).
@@ -179,7 +179,10 @@ impl<'w> RestirDi<'w> {
         iteration: u32,
     ) -> u64 {
         let pixels = view.pixels();
-        if self.reservoirs.reset_without_history(surfaces, pixels) {
+        if self
+            .reservoirs
+            .reset_without_history(surfaces, pixels, self.settings.temporal)
+        {
             self.cache = vec![CacheEntry::default(); pixels];
         }
         let rays_before = self.stats.rays();

@@ -104,7 +104,7 @@ impl<'w> RestirGi<'w> {
 
     /// The final reservoirs of the last iteration, row-major.
     pub fn final_reservoirs(&self) -> &[GiReservoir] {
-        &self.reservoirs.previous
+        self.reservoirs.last()
     }
 
     /// This iteration's reservoirs (after [`Self::resample`], the ones shading uses).
@@ -133,7 +133,7 @@ impl<'w> RestirGi<'w> {
         iteration: u32,
     ) -> u64 {
         self.reservoirs
-            .reset_without_history(surfaces, view.pixels());
+            .reset_without_history(surfaces, view.pixels(), self.settings.temporal);
         if self.settings.max_depth < 2 {
             // No indirect light: the reservoirs stay empty.
             return 0;

@@ -38,6 +38,8 @@ impl<D: Clone> SurfaceBuffers<D> {
 pub struct Surfaces<D> {
     width: u32,
     height: u32,
+    /// Whether `previous` is kept (sized and filled by [`Self::advance`]).
+    keep_history: bool,
     /// This iteration's primary hits and domains.
     pub current: SurfaceBuffers<D>,
     /// The previous iteration's (the domains of the temporal history).
@@ -51,6 +53,7 @@ impl<D: Clone + Send + Sync> Default for Surfaces<D> {
         Surfaces {
             width: 0,
             height: 0,
+            keep_history: false,
             current: SurfaceBuffers::new(0),
             previous: SurfaceBuffers::new(0),
             previous_camera: None,
@@ -59,18 +62,21 @@ impl<D: Clone + Send + Sync> Default for Surfaces<D> {
 }
 
 impl<D: Clone + Send + Sync> Surfaces<D> {
-    /// Sizes the buffers for `width × height`; a new size drops all history. Returns whether
+    /// Sizes the buffers for `width × height`, with the previous iteration's buffers only when
+    /// `keep_history` (some variant reuses temporally; stills without temporal reuse need half
+    /// the memory); a new size or a change of `keep_history` drops all history. Returns whether
     /// the buffers were reallocated (the variants' [`Reservoirs`] must then be resized too).
-    pub fn resize(&mut self, width: u32, height: u32) -> bool {
-        if self.width == width && self.height == height {
+    pub fn resize(&mut self, width: u32, height: u32, keep_history: bool) -> bool {
+        if self.width == width && self.height == height && self.keep_history == keep_history {
             return false;
         }
         let n = width as usize * height as usize;
         *self = Surfaces {
             width,
             height,
+            keep_history,
             current: SurfaceBuffers::new(n),
-            previous: SurfaceBuffers::new(n),
+            previous: SurfaceBuffers::new(if keep_history { n } else { 0 }),
             previous_camera: None,
         };
         true
@@ -86,10 +92,13 @@ impl<D: Clone + Send + Sync> Surfaces<D> {
         self.previous_camera.is_some()
     }
 
-    /// Ends an iteration seen by `camera`: its buffers become the previous ones.
+    /// Ends an iteration seen by `camera`: its buffers become the previous ones (when history
+    /// is kept).
     pub fn advance(&mut self, camera: &Camera) {
-        std::mem::swap(&mut self.current, &mut self.previous);
-        self.previous_camera = Some(camera.clone());
+        if self.keep_history {
+            std::mem::swap(&mut self.current, &mut self.previous);
+            self.previous_camera = Some(camera.clone());
+        }
     }
 
     /// What the reuse passes of this iteration read.
@@ -133,27 +142,42 @@ impl<S: Copy + Send + Sync> Default for Reservoirs<S> {
 }
 
 impl<S: Copy + Send + Sync> Reservoirs<S> {
-    /// Empty reservoirs for `pixels` pixels (no history).
-    pub fn resize(&mut self, pixels: usize) {
+    /// Empty reservoirs for `pixels` pixels (no history), with room for the previous
+    /// iteration's only when `temporal`.
+    pub fn resize(&mut self, pixels: usize, temporal: bool) {
         *self = Reservoirs {
             current: vec![PixelReservoir::default(); pixels],
-            previous: vec![PixelReservoir::default(); pixels],
+            previous: vec![PixelReservoir::default(); if temporal { pixels } else { 0 }],
             scratch: vec![PixelReservoir::default(); pixels],
         };
     }
 
-    /// Empties the reservoirs when `surfaces` has no history for them (the first iteration, or
-    /// a new image size); returns whether it did.
+    /// Empties the reservoirs when the image size changed, or when a variant that reuses
+    /// temporally (`temporal`) finds no history in `surfaces` (its first iteration); returns
+    /// whether it did.
     pub fn reset_without_history<D: Clone + Send + Sync>(
         &mut self,
         surfaces: &Surfaces<D>,
         pixels: usize,
+        temporal: bool,
     ) -> bool {
-        let stale = self.current.len() != pixels || !surfaces.has_history();
+        let kept = !self.previous.is_empty();
+        let stale = self.current.len() != pixels
+            || kept != temporal
+            || (temporal && !surfaces.has_history());
         if stale {
-            self.resize(pixels);
+            self.resize(pixels, temporal);
         }
         stale
+    }
+
+    /// The final reservoirs of the last iteration ended by [`Self::advance`].
+    pub fn last(&self) -> &[PixelReservoir<S>] {
+        if self.previous.is_empty() {
+            &self.current
+        } else {
+            &self.previous
+        }
     }
 
     /// Stages 4 and 5: temporal reuse when `params.temporal`, then `params.spatial_passes`
@@ -187,9 +211,12 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
         rays
     }
 
-    /// Ends an iteration: its final reservoirs become the history.
+    /// Ends an iteration: its final reservoirs become the history (when it is kept; otherwise
+    /// they stay where [`Self::last`] finds them until the next iteration).
     pub fn advance(&mut self) {
-        std::mem::swap(&mut self.current, &mut self.previous);
+        if !self.previous.is_empty() {
+            std::mem::swap(&mut self.current, &mut self.previous);
+        }
     }
 
     /// Stage 4: temporal reuse of the previous iteration's final reservoirs into the current
