@@ -12,7 +12,7 @@ use restir::integrators::{
     self, Budget, IntegratorSettings, PathSettings, RenderSettings, RestirDiSettings,
     RestirGiSettings, RestirSettings,
 };
-use restir::lights::LightSamplerKind;
+use restir::lights::{Environment, EnvironmentSettings, LightSamplerKind};
 use restir::sampling::sampler::SamplerKind;
 use restir::scene::{self, Scene};
 use restir::world::World;
@@ -93,6 +93,22 @@ struct RenderArgs {
     sampler: Option<SamplerKind>,
     #[command(flatten)]
     restir: RestirArgs,
+    /// Environment light: an equirectangular (latitude-longitude) map of linear RGB radiance in
+    /// W·sr⁻¹·m⁻², .exr (channels R, G, B) or .hdr (Radiance RGBE); the top row is +Y, the
+    /// image's centre looks along +X and u = 0.75 along +Z (Blender/Cycles' mapping after the
+    /// glTF import).
+    #[arg(long, conflicts_with = "background")]
+    env: Option<PathBuf>,
+    /// Multiplier of the --env map's radiance (finite, >= 0).
+    #[arg(long)]
+    env_strength: Option<f32>,
+    /// Rotation of the --env map about +Y, in degrees (right-handed: 90 turns the map's centre
+    /// from +X to -Z).
+    #[arg(long)]
+    env_rotate: Option<f32>,
+    /// A constant sky of linear RGB radiance R,G,B in W·sr⁻¹·m⁻² (each finite, >= 0).
+    #[arg(long, value_parser = parse_rgb)]
+    background: Option<glam::Vec3>,
     /// Seed of every random number; the same seed gives the same image for any --threads.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -291,6 +307,9 @@ fn render_defaults() -> Vec<(&'static str, String)> {
     table.extend(path_defaults());
     table.push(("spp", integrators::DEFAULT_SPP.to_string()));
     table.push(("sampler", SamplerKind::default().name().to_string()));
+    let env = EnvironmentSettings::default();
+    table.push(("env_strength", env.strength.to_string()));
+    table.push(("env_rotate", env.rotate_degrees.to_string()));
     table
 }
 
@@ -570,6 +589,46 @@ fn budget(args: &RenderArgs) -> Result<Budget> {
     })
 }
 
+/// Parses `R,G,B`: three finite numbers >= 0.
+fn parse_rgb(s: &str) -> Result<glam::Vec3, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let values: Vec<f32> = parts
+        .iter()
+        .map(|p| p.parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?} is not R,G,B (three numbers)"))?;
+    match values.as_slice() {
+        &[r, g, b] if values.iter().all(|v| v.is_finite() && *v >= 0.0) => {
+            Ok(glam::Vec3::new(r, g, b))
+        }
+        &[_, _, _] => Err(format!("{s:?}: each of R,G,B must be finite and >= 0")),
+        _ => Err(format!("{s:?} is not R,G,B (three numbers)")),
+    }
+}
+
+/// The environment light `--env` or `--background` ask for, loaded and checked.
+fn environment(args: &RenderArgs) -> Result<Option<Environment>> {
+    let d = EnvironmentSettings::default();
+    let settings = EnvironmentSettings {
+        strength: args.env_strength.unwrap_or(d.strength),
+        rotate_degrees: args.env_rotate.unwrap_or(d.rotate_degrees),
+    };
+    if args.env.is_none() && (args.env_strength.is_some() || args.env_rotate.is_some()) {
+        bail!("--env-strength and --env-rotate apply to an --env map, and none is given");
+    }
+    if !(settings.strength.is_finite() && settings.strength >= 0.0) {
+        bail!("--env-strength {} must be a finite number >= 0", settings.strength);
+    }
+    if !settings.rotate_degrees.is_finite() {
+        bail!("--env-rotate {} must be a finite number", settings.rotate_degrees);
+    }
+    Ok(match (&args.env, args.background) {
+        (Some(path), _) => Some(Environment::load(path, settings)?),
+        (None, Some(rgb)) => Some(Environment::constant(rgb)?),
+        (None, None) => None,
+    })
+}
+
 fn render(args: RenderArgs) -> Result<()> {
     check_size(args.width, args.height)?;
     let budget = budget(&args)?;
@@ -604,7 +663,9 @@ fn render(args: RenderArgs) -> Result<()> {
     let camera = scene::select_camera(&scene.cameras, args.camera.as_deref(), &scene.bounds())
         .with_context(|| label.clone())?;
     let integrator = integrator_settings(&args)?;
-    let world = World::new(scene).with_context(|| label.clone())?;
+    let environment = environment(&args)?;
+    let mut world = World::new(scene).with_context(|| label.clone())?;
+    world.set_environment(environment);
     let settings = RenderSettings {
         width: args.width,
         height: args.height,
@@ -1178,7 +1239,15 @@ mod tests {
         }
         // No valued flag of `render` is left without a default in its help, except those that
         // have none by nature.
-        let without_default = ["scene", "time", "camera", "aov", "reference"];
+        let without_default = [
+            "scene",
+            "time",
+            "camera",
+            "aov",
+            "reference",
+            "env",
+            "background",
+        ];
         for arg in render.get_arguments() {
             let id = arg.get_id().as_str();
             let valued = arg.get_action().takes_values() && arg.get_long().is_some();

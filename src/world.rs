@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
 use crate::embree::{self, CandidateHit, Device, Hit, HitFilter, Ray, SceneBuilder, TraceScene};
-use crate::lights::{LightPoint, LightSet};
+use crate::lights::{Environment, LightPoint, LightSet};
 use crate::scene::{Mesh, Scene};
 
 /// Errors preparing a scene for rendering.
@@ -138,7 +138,7 @@ fn mesh_has_alpha(alpha: &[bool], mesh: &Mesh) -> bool {
 pub struct World {
     /// The scene as loaded (shared with the alpha tests Embree calls).
     pub scene: Arc<Scene>,
-    /// Emissive triangles and punctual lights.
+    /// Emissive triangles, punctual lights and the environment.
     pub lights: LightSet,
     /// The acceleration structure.
     trace: TraceScene,
@@ -189,6 +189,13 @@ impl World {
             frames,
             embree_version,
         })
+    }
+
+    /// Sets (or with `None` removes) the environment light, without rebuilding the acceleration
+    /// structure or the other lights: only the light set's environment changes (it is the last
+    /// light index). Integrators and light samplers are built afresh for the new light set.
+    pub fn set_environment(&mut self, environment: Option<Environment>) {
+        self.lights.set_environment(&self.scene, environment);
     }
 
     /// The Embree version traced with.

@@ -1,7 +1,7 @@
 //! The G-buffer of the ReSTIR integrators (stage 1): one jittered primary ray per pixel
 //! ([`View::camera_ray`] with the pixel's [`View::pixel_sampler`], as the path tracer), its
-//! first hit, the emission seen directly by the camera (added as the path tracer does at depth
-//! 0) and the first-hit AOVs; and the similarity test the reuse passes apply to two texels.
+//! first hit, the emission seen directly by the camera (an emitter's or the environment's,
+//! added as the path tracer does at depth 0) and the first-hit AOVs; and the similarity test the reuse passes apply to two texels.
 
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -12,7 +12,8 @@ use crate::world::World;
 /// What reuse needs to know about one pixel's primary hit (its shading domain).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GBufferTexel {
-    /// Whether the camera ray hit anything (all other fields are zero otherwise).
+    /// Whether the camera ray hit anything (all other fields but `emission` are zero
+    /// otherwise).
     pub hit: bool,
     /// World-space hit position.
     pub p: Vec3,
@@ -28,7 +29,8 @@ pub struct GBufferTexel {
     pub material: u32,
     /// Texture coordinates of the hit.
     pub uvs: [Vec2; 2],
-    /// Emitted radiance toward the camera when the hit is on an emitter.
+    /// Emitted radiance toward the camera when the hit is on an emitter, or the environment's
+    /// radiance along the camera ray when it escapes.
     pub emission: Vec3,
     /// Base colour at the hit (the albedo AOV).
     pub albedo: Vec3,
@@ -55,6 +57,11 @@ pub(crate) fn build(
                 let ray = view.camera_ray(x, y, &mut sampler);
                 *t = GBufferTexel::default();
                 let Some(hit) = world.intersect(&ray) else {
+                    // The environment seen by the camera.
+                    t.emission = world
+                        .lights
+                        .environment()
+                        .map_or(Vec3::ZERO, |e| e.radiance(ray.dir));
                     continue;
                 };
                 let si = world.surface(&ray, &hit);

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use super::iteration::{Iterate, View, CAMERA_DIMENSION};
 use crate::embree::{Hit, Ray};
 use crate::film::{Film, FilmSample};
-use crate::lights::{LightContext, LightSampler, LightSamplerKind};
+use crate::lights::{LightContext, LightPoint, LightSampler, LightSamplerKind};
 use crate::materials::Bsdf;
 use crate::sampling::sampler::Sampler;
 use crate::sampling::warp::power_heuristic;
@@ -142,6 +142,15 @@ impl<'w> PathTracer<'w> {
                 None => {
                     out.rays += 1;
                     let Some(hit) = world.intersect(&ray) else {
+                        // The ray escapes: the environment's light along it.
+                        if let Some(point) = world.lights.environment_point(ray.dir.normalize()) {
+                            let le = world.lights.radiance(scene, &point, -point.p);
+                            if le != Vec3::ZERO {
+                                let weight =
+                                    self.emission_weight(depth, prev_pdf_bsdf, prev_p, prev_n, &point);
+                                out.add(depth <= 1, beta * le * weight);
+                            }
+                        }
                         break;
                     };
                     hit
@@ -161,17 +170,8 @@ impl<'w> PathTracer<'w> {
                 if let Some(point) = world.lights.triangle_point(light, si.bary) {
                     let le = world.lights.radiance(scene, &point, wo);
                     if le != Vec3::ZERO {
-                        let weight = if depth == 0 {
-                            1.0
-                        } else {
-                            let prev = LightContext {
-                                p: prev_p,
-                                n: prev_n,
-                            };
-                            let pdf_light = self.sampler.pmf(prev, light)
-                                * world.lights.pdf_li_solid_angle(light, prev_p, &point);
-                            power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
-                        };
+                        let weight =
+                            self.emission_weight(depth, prev_pdf_bsdf, prev_p, prev_n, &point);
                         out.add(depth <= 1, beta * le * weight);
                     }
                 }
@@ -245,6 +245,33 @@ impl<'w> PathTracer<'w> {
             }
         }
         out
+    }
+}
+
+impl PathTracer<'_> {
+    /// The MIS weight of emission found by a ray at `depth` (an emitter hit, or the
+    /// environment when it escapes), drawn by BSDF sampling with density `prev_pdf_bsdf` at
+    /// `prev_p` (normal `prev_n`): 1 for a camera ray, else the power heuristic against
+    /// next-event estimation's density of the same light point.
+    fn emission_weight(
+        &self,
+        depth: u32,
+        prev_pdf_bsdf: f32,
+        prev_p: Vec3,
+        prev_n: Option<Vec3>,
+        point: &LightPoint,
+    ) -> f32 {
+        if depth == 0 {
+            return 1.0;
+        }
+        let prev = LightContext {
+            p: prev_p,
+            n: prev_n,
+        };
+        let lights = &self.world.lights;
+        let pdf_light = self.sampler.pmf(prev, point.light)
+            * lights.pdf_li_solid_angle(point.light, prev_p, point);
+        power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
     }
 }
 

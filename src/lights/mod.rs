@@ -1,20 +1,24 @@
-//! Lights: emissive triangles and punctual lights, and light samplers.
+//! Lights: emissive triangles, punctual lights and the environment, and light samplers.
 //!
 //! A [`LightSet`] gathers every light of a [`Scene`] in one index space: lights
 //! `0..triangle_count()` are the emissive world triangles (an instanced emissive mesh gives one
-//! light per placed triangle), then come the scene's punctual lights in scene order.
+//! light per placed triangle), then come the scene's punctual lights in scene order, then, when
+//! one is set ([`LightSet::set_environment`]), the environment as one light, the last index.
 //!
-//! Densities follow RESTIR's notation: a light point is sampled in area measure
-//! ([`LightSet::sample_point`] / [`LightSet::pdf_area`]); seen from a receiver it is converted to
-//! solid angle ([`LightSet::sample_li`] / [`LightSet::pdf_li_solid_angle`]). Punctual lights are
-//! discrete: their single point has probability mass 1 and is flagged `is_delta`.
+//! Densities follow RESTIR's notation: a light point is sampled in its light's own measure
+//! ([`LightSet::sample_point`] / [`LightSet::pdf_area`]): area on triangles, solid angle for the
+//! environment, whose points are directions; seen from a receiver it is converted to solid angle
+//! ([`LightSet::sample_li`] / [`LightSet::pdf_li_solid_angle`]). Punctual lights are discrete:
+//! their single point has probability mass 1 and is flagged `is_delta`.
 
+pub mod environment;
 pub mod punctual;
 pub mod sampler;
 pub mod tree;
 pub mod triangle;
 
 pub use crate::sampling::alias::SelectionU;
+pub use environment::{Environment, EnvironmentError, EnvironmentSample, EnvironmentSettings};
 pub use punctual::{range_window, spot_attenuation, spot_solid_angle};
 pub use sampler::{
     LightContext, LightSampler, LightSamplerKind, PowerLightSampler, SampledLight,
@@ -48,14 +52,14 @@ pub fn luminance(c: Vec3) -> f32 {
 pub struct LightPoint {
     /// The light's index in its [`LightSet`].
     pub light: u32,
-    /// Barycentrics `(b1, b2)` on a triangle light (see [`TriangleLight`]); zero for punctual
-    /// lights.
+    /// Barycentrics `(b1, b2)` on a triangle light (see [`TriangleLight`]); the map coordinates
+    /// `(u, v)` of the direction for the environment; zero for punctual lights.
     pub bary: Vec2,
-    /// World position; for a directional light, the unit direction toward the light (its point
-    /// at infinity).
+    /// World position; for a directional light and the environment, the unit direction toward
+    /// the light (its point at infinity).
     pub p: Vec3,
     /// Unit front-face normal of a triangle light; for punctual lights, the direction the light
-    /// shines along (its `direction`).
+    /// shines along (its `direction`); for the environment, `−p`.
     pub n: Vec3,
 }
 
@@ -64,8 +68,9 @@ pub struct LightPoint {
 pub struct LightPointSample {
     /// The sampled point.
     pub point: LightPoint,
-    /// Area-measure density of `point` given the light (1/area for triangles); for a delta
-    /// (punctual) light, the probability mass 1 of its only point.
+    /// Density of `point` given the light in the light's own measure: area for triangles
+    /// (1/area), solid angle for the environment; for a delta (punctual) light, the probability
+    /// mass 1 of its only point.
     pub pdf_area: f32,
     /// True for punctual lights: `pdf_area` is a mass, not a density.
     pub is_delta: bool,
@@ -116,9 +121,11 @@ pub fn li_triangle(point: &LightPoint, emission: &TriangleEmission, q: Vec3) -> 
 pub struct LightLi {
     /// Unit direction from `q` toward the light point.
     pub wi: Vec3,
-    /// Distance from `q` to the point (`f32::INFINITY` for directional lights).
+    /// Distance from `q` to the point (`f32::INFINITY` for directional lights and the
+    /// environment).
     pub dist: f32,
-    /// For area lights, the emitted radiance `L_e(x → q)`; for point and spot lights,
+    /// For area lights and the environment, the emitted radiance `L_e(x → q)`; for point and
+    /// spot lights,
     /// `intensity · spot attenuation · range window / d²` (irradiance at a surface facing the
     /// light); for directional lights, their irradiance.
     pub li: Vec3,
@@ -131,13 +138,13 @@ pub struct LightLiSample {
     pub point: LightPoint,
     /// Unit direction from `q` toward the point.
     pub wi: Vec3,
-    /// Distance to the point (`f32::INFINITY` for directional lights); a shadow ray tests
-    /// visibility up to it.
+    /// Distance to the point (`f32::INFINITY` for directional lights and the environment); a
+    /// shadow ray tests visibility up to it.
     pub dist: f32,
     /// Incident light as in [`LightLi::li`]; never all zero.
     pub li: Vec3,
-    /// Solid-angle density at `q` given the light, `pdf_area · d² / |cos θ_x|`; for a delta
-    /// light, the probability mass 1.
+    /// Solid-angle density at `q` given the light, `pdf_area · d² / |cos θ_x|` (the
+    /// environment's own density); for a delta light, the probability mass 1.
     pub pdf_solid_angle: f32,
     /// True for punctual lights (no density; cannot be hit by BSDF sampling).
     pub is_delta: bool,
@@ -159,8 +166,11 @@ pub struct LightSet {
     /// Per mesh, per triangle: rank among the mesh's emitters, or `NO_LIGHT` (empty for meshes
     /// without emitters).
     mesh_rank: Vec<Vec<u32>>,
-    /// Radius of the sphere bounding the scene (for directional light power).
+    /// Radius of the sphere bounding the scene (for the power of directional lights and the
+    /// environment).
     scene_radius: f32,
+    /// The environment, light `triangles.len() + punctual.len()` when set.
+    environment: Option<Environment>,
 }
 
 /// The emitting triangles of `mesh` (materials in range and emissive, vertices in range,
@@ -305,12 +315,55 @@ impl LightSet {
             instance_base,
             mesh_rank,
             scene_radius,
+            environment: None,
         }
+    }
+
+    /// Sets (or with `None` removes) the environment light of `scene`'s light set; the other
+    /// lights keep their indices. Light samplers built before no longer match the set.
+    pub fn set_environment(&mut self, scene: &Scene, environment: Option<Environment>) {
+        if environment.is_some() && self.scene_radius == 0.0 {
+            let b = scene.bounds();
+            self.scene_radius = if b.is_empty() { 0.0 } else { 0.5 * b.diagonal() };
+        }
+        self.environment = environment;
+    }
+
+    /// The environment light, when set.
+    pub fn environment(&self) -> Option<&Environment> {
+        self.environment.as_ref()
+    }
+
+    /// The environment's light index, when one is set (the last index).
+    pub fn environment_light(&self) -> Option<u32> {
+        self.environment
+            .as_ref()
+            .map(|_| (self.triangles.len() + self.punctual.len()) as u32)
+    }
+
+    /// The environment's light point in the world direction `w` (unit), for a ray that escapes
+    /// along `w`; `None` without an environment.
+    pub fn environment_point(&self, w: Vec3) -> Option<LightPoint> {
+        let env = self.environment.as_ref()?;
+        Some(LightPoint {
+            light: self.environment_light()?,
+            bary: env.uv_of(w),
+            p: w,
+            n: -w,
+        })
+    }
+
+    /// True for lights at infinity: directional lights and the environment.
+    pub fn is_distant(&self, light: u32) -> bool {
+        Some(light) == self.environment_light()
+            || self
+                .punctual(light)
+                .is_some_and(|p| p.kind == PunctualKind::Directional)
     }
 
     /// Number of lights.
     pub fn len(&self) -> usize {
-        self.triangles.len() + self.punctual.len()
+        self.triangles.len() + self.punctual.len() + usize::from(self.environment.is_some())
     }
 
     /// True when the scene has no lights.
@@ -357,9 +410,23 @@ impl LightSet {
     }
 
     /// Samples a point on `light` uniformly by area from `u` in [0, 1)²; for a punctual light,
-    /// its only point (mass 1, `is_delta`). `None` for an index out of range or a triangle of
-    /// zero area.
+    /// its only point (mass 1, `is_delta`); for the environment, a direction by its map's
+    /// luminance (a solid-angle density). `None` for an index out of range, a triangle of zero
+    /// area or a black environment.
     pub fn sample_point(&self, light: u32, u: Vec2) -> Option<LightPointSample> {
+        if Some(light) == self.environment_light() {
+            let s = self.environment.as_ref()?.sample_direction(u)?;
+            return Some(LightPointSample {
+                point: LightPoint {
+                    light,
+                    bary: s.uv,
+                    p: s.wi,
+                    n: -s.wi,
+                },
+                pdf_area: s.pdf_solid_angle,
+                is_delta: false,
+            });
+        }
         if let Some(tri) = self.triangle(light) {
             if tri.area <= 0.0 {
                 return None;
@@ -385,9 +452,17 @@ impl LightSet {
         })
     }
 
-    /// Density of [`Self::sample_point`] for any point of `light`: 1/area for triangles (0 for
-    /// a zero-area one), the mass 1 for punctual lights, 0 for an index out of range.
-    pub fn pdf_area(&self, light: u32) -> f32 {
+    /// Density of [`Self::sample_point`] at `point`, in its light's own measure: 1/area for
+    /// triangles (0 for a zero-area one), the mass 1 for punctual lights, the solid-angle
+    /// density of the direction `point.p` for the environment, 0 for an index out of range.
+    pub fn pdf_area(&self, point: &LightPoint) -> f32 {
+        let light = point.light;
+        if Some(light) == self.environment_light() {
+            return self
+                .environment
+                .as_ref()
+                .map_or(0.0, |e| e.pdf_direction(point.p));
+        }
         match self.triangle(light) {
             Some(tri) if tri.area > 0.0 => pdf_uniform_triangle(tri.area),
             Some(_) => 0.0,
@@ -416,9 +491,16 @@ impl LightSet {
     /// Emitted radiance `L_e(x → toward)` seen by a ray that hit the triangle light point
     /// `point` (and so passed its alpha test), toward the direction `toward` (any length): the
     /// material's emission at the interpolated uvs, from the front face only unless the material
-    /// is double-sided. Zero for punctual lights (a delta light has no radiance; see
-    /// [`Self::li`]) and for indices out of range.
+    /// is double-sided. For the environment, the radiance arriving from the direction
+    /// `point.p`. Zero for punctual lights (a delta light has no radiance; see [`Self::li`]) and
+    /// for indices out of range.
     pub fn radiance(&self, scene: &Scene, point: &LightPoint, toward: Vec3) -> Vec3 {
+        if Some(point.light) == self.environment_light() {
+            return self
+                .environment
+                .as_ref()
+                .map_or(Vec3::ZERO, |e| e.radiance(point.p));
+        }
         self.surface_emission(scene, point)
             .map_or(Vec3::ZERO, |e| e.toward(point.n, toward))
     }
@@ -473,12 +555,21 @@ impl LightSet {
 
     /// Light arriving at the receiver `q` from `point` (unshadowed): for triangles the radiance
     /// `L_e(x → q)`, for punctual lights the falloff-weighted intensity over d² or the
-    /// directional irradiance. `None` when `q` coincides with the point (or, for triangles,
+    /// directional irradiance, for the environment its radiance from the direction `point.p`
+    /// (the same at every `q`). `None` when `q` coincides with the point (or, for triangles,
     /// lies in its plane) or nothing arrives (back of a one-sided emitter, outside a spot cone,
-    /// beyond a range).
+    /// beyond a range, a black texel).
     pub fn li(&self, scene: &Scene, point: &LightPoint, q: Vec3) -> Option<LightLi> {
         if self.triangle(point.light).is_some() {
             return li_triangle(point, &self.emission(scene, point)?, q);
+        }
+        if Some(point.light) == self.environment_light() {
+            let li = self.environment.as_ref()?.radiance(point.p);
+            return (li.max_element() > 0.0).then_some(LightLi {
+                wi: point.p,
+                dist: f32::INFINITY,
+                li,
+            });
         }
         let (wi, dist, li) = punctual::incident(self.punctual(point.light)?, q)?;
         (li.max_element() > 0.0).then_some(LightLi { wi, dist, li })
@@ -486,14 +577,14 @@ impl LightSet {
 
     /// Samples a point on `light` as seen from the receiver `q` (see [`LightLiSample`]): for
     /// triangles, uniformly by area and converted to solid angle at `q`; for punctual lights,
-    /// their point with mass 1.
+    /// their point with mass 1; for the environment, a direction with its solid-angle density.
     ///
     /// `None` when nothing arrives at `q` from the sampled point (see [`Self::li`]). A caller
     /// doing RIS counts such a draw as a candidate of weight 0.
     pub fn sample_li(&self, scene: &Scene, light: u32, q: Vec3, u: Vec2) -> Option<LightLiSample> {
         let sample = self.sample_point(light, u)?;
         let li = self.li(scene, &sample.point, q)?;
-        let pdf_solid_angle = if sample.is_delta {
+        let pdf_solid_angle = if sample.is_delta || Some(light) == self.environment_light() {
             sample.pdf_area
         } else {
             area_to_solid_angle(sample.pdf_area, &sample.point, q)
@@ -512,13 +603,17 @@ impl LightSet {
     }
 
     /// Solid-angle density at `q` with which [`Self::sample_li`] produces `point` of `light`
-    /// (for MIS against BSDF sampling): `pdf_area · d² / |cos θ_x|`. 0 for punctual lights
-    /// (BSDF sampling cannot find them), and +∞ when `q` lies in the triangle's plane.
+    /// (for MIS against BSDF sampling): `pdf_area · d² / |cos θ_x|`; the environment's density
+    /// of the direction `point.p`. 0 for punctual lights (BSDF sampling cannot find them), and
+    /// +∞ when `q` lies in the triangle's plane.
     pub fn pdf_li_solid_angle(&self, light: u32, q: Vec3, point: &LightPoint) -> f32 {
+        if Some(light) == self.environment_light() {
+            return self.pdf_area(point);
+        }
         if self.triangle(light).is_none() {
             return 0.0;
         }
-        area_to_solid_angle(self.pdf_area(light), point, q)
+        area_to_solid_angle(self.pdf_area(point), point, q)
     }
 
     /// Power estimate of `light` (the quantity [`PowerLightSampler`] samples by):
@@ -527,10 +622,14 @@ impl LightSet {
     ///   fair estimate when uvs cover the texture uniformly);
     /// - point lights: luminance(I) · 4π; spot lights: luminance(I) times the falloff-weighted
     ///   solid angle of the cone ([`spot_solid_angle`]); the range window is ignored;
-    /// - directional lights: luminance(E) · π r², r the radius of the sphere bounding the scene.
+    /// - directional lights: luminance(E) · π r², r the radius of the sphere bounding the scene;
+    /// - the environment: π r² ∫ luminance(L) dω ([`Environment::power`]).
     ///
     /// Averages the emissive texture on every call; use [`Self::powers`] for all lights.
     pub fn power(&self, scene: &Scene, light: u32) -> f32 {
+        if Some(light) == self.environment_light() {
+            return self.environment_power();
+        }
         if let Some(tri) = self.triangle(light) {
             return scene.materials.get(tri.material as usize).map_or(0.0, |m| {
                 let sides = if m.double_sided { 2.0 } else { 1.0 };
@@ -568,7 +667,17 @@ impl LightSet {
                 .iter()
                 .map(|l| punctual::power(l, self.scene_radius)),
         );
+        if self.environment.is_some() {
+            powers.push(self.environment_power());
+        }
         powers
+    }
+
+    /// [`Environment::power`] for this scene's radius (0 without an environment).
+    fn environment_power(&self) -> f32 {
+        self.environment
+            .as_ref()
+            .map_or(0.0, |e| e.power(self.scene_radius))
     }
 }
 

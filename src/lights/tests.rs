@@ -160,7 +160,7 @@ fn sample_point_is_area_uniform_chi2() {
     for _ in 0..n {
         let s = lights.sample_point(0, rng.next_vec2()).unwrap();
         assert!(!s.is_delta);
-        assert_eq!(s.pdf_area, lights.pdf_area(0));
+        assert_eq!(s.pdf_area, lights.pdf_area(&s.point));
         inv_pdf_sum += 1.0 / s.pdf_area as f64;
         let b = s.point.bary;
         assert!(
@@ -375,7 +375,7 @@ fn punctual_lights_are_delta_points() {
         assert!(s.is_delta && s.pdf_solid_angle == 1.0);
         assert_eq!(s.wi, Vec3::Y);
         assert_eq!(lights.pdf_li_solid_angle(light, q, &s.point), 0.0);
-        assert_eq!(lights.pdf_area(light), 1.0);
+        assert_eq!(lights.pdf_area(&s.point), 1.0);
         let expected = if light == 2 {
             assert_eq!(s.dist, f32::INFINITY);
             Vec3::new(1.0, 2.0, 3.0)
@@ -398,7 +398,13 @@ fn punctual_lights_are_delta_points() {
     assert!(lights.sample_li(&scene, 1, aside, Vec2::ZERO).is_none());
     assert!(lights.sample_li(&scene, 0, aside, Vec2::ZERO).is_some());
     assert!(lights.sample_point(3, Vec2::ZERO).is_none());
-    assert_eq!(lights.pdf_area(3), 0.0);
+    let beyond = LightPoint {
+        light: 3,
+        bary: Vec2::ZERO,
+        p: Vec3::ZERO,
+        n: Vec3::Z,
+    };
+    assert_eq!(lights.pdf_area(&beyond), 0.0);
     // No geometry: the directional light has no power.
     assert_eq!(lights.power(&scene, 2), 0.0);
     let point_power = 4.0 * std::f32::consts::PI * luminance(Vec3::new(1.0, 2.0, 3.0));

@@ -3,8 +3,8 @@
 //! be chosen in proportion to a conservative estimate of what each subtree contributes at the
 //! receiver (the scheme of pbrt-v4's BVH light sampler and of Cycles' light tree).
 //!
-//! Triangles, point and spot lights live in the tree; directional lights, which have no
-//! position, are chosen beside it with their share of the power (§13.4). Lights of zero power
+//! Triangles, point and spot lights live in the tree; directional lights and the environment,
+//! which have no position, are chosen beside it with their share of the power (§13.4). Lights of zero power
 //! are never chosen, as with the power sampler; when no light has power the sampler chooses
 //! uniformly.
 
@@ -302,7 +302,7 @@ pub struct TreeLightSampler {
     /// Per light: the choices from the root to its leaf, bit `k` set when level `k` took the
     /// second child.
     trail: Vec<u64>,
-    /// The directional lights with power, and their powers.
+    /// The distant lights (directional and the environment) with power, and their powers.
     directional: Vec<(u32, f32)>,
     /// Probability of choosing a directional light when the tree can contribute.
     p_directional: f64,
@@ -336,12 +336,7 @@ impl TreeLightSampler {
             })
             .collect();
         let directional: Vec<(u32, f32)> = (lights.triangle_count() as u32..lights.len() as u32)
-            .filter(|&l| {
-                lights
-                    .punctual(l)
-                    .is_some_and(|p| p.kind == PunctualKind::Directional)
-                    && usable(powers[l as usize])
-            })
+            .filter(|&l| lights.is_distant(l) && usable(powers[l as usize]))
             .map(|l| (l, powers[l as usize]))
             .collect();
 
@@ -515,8 +510,8 @@ impl LightSampler for TreeLightSampler {
     }
 }
 
-/// The bounds of one light with power `phi` (§13.1); `None` for directional lights (outside
-/// the tree) and indices out of range.
+/// The bounds of one light with power `phi` (§13.1); `None` for directional lights and the
+/// environment (outside the tree) and indices out of range.
 fn light_bounds(scene: &Scene, lights: &LightSet, light: u32, phi: f32) -> Option<LightBounds> {
     if let Some(tri) = lights.triangle(light) {
         let two_sided = scene

@@ -9,7 +9,9 @@
 //! Source densities are in the mixed area/counting measure of [`super::domain`]:
 //! `p_light(x) = pmf · pdf_area` (a mass `pmf` for punctual lights) and, for BSDF sampling,
 //! `p_bsdf(x) = pdf_solid_angle · |cos θ_x| / d²` (0 for punctual lights, which BSDF sampling
-//! cannot hit). Both strategies are combined with the balance heuristic in that common measure,
+//! cannot hit). The environment's points are directions, in solid angle: `p_light = pmf ·
+//! pdf_solid_angle` and `p_bsdf = pdf_solid_angle` of the BSDF, and a BSDF candidate that
+//! escapes is an environment candidate (docs/restir.md §15). Both strategies are combined with the balance heuristic in that common measure,
 //! `w = p̂(x) / (M_l p_light(x) + M_b p_bsdf(x))`, which for M_b = 0 is the plain RIS weight
 //! `(1/M) p̂ / p_src`.
 //!
@@ -205,7 +207,7 @@ pub(crate) fn initial_reservoir(
                 continue;
             };
             let p_hat = crate::integrators::domain::target_of(c.f);
-            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(point.light);
+            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(&point);
             let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);
             if r.update(DiSample { point, emission }, w, u_select) {
@@ -217,7 +219,8 @@ pub(crate) fn initial_reservoir(
     (out, rays)
 }
 
-/// Samples the BSDF and traces the direction; the emitter point it hits, if any.
+/// Samples the BSDF and traces the direction; the emitter point it hits, or the environment's
+/// point in its direction when it escapes, if any.
 fn bsdf_candidate(
     world: &World,
     bsdf: &Bsdf,
@@ -236,7 +239,9 @@ fn bsdf_candidate(
         bs.wi,
         f32::INFINITY,
     );
-    let hit = world.intersect(&ray)?;
+    let Some(hit) = world.intersect(&ray) else {
+        return world.lights.environment_point(bs.wi);
+    };
     let light = world.lights.light_of_hit(hit.instance, hit.prim)?;
     world.lights.triangle_point(light, Vec2::new(hit.u, hit.v))
 }

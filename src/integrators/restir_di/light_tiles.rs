@@ -224,7 +224,7 @@ mod tests {
                 observed[point.light as usize] += 1.0;
                 draws += 1;
                 let expected_p =
-                    sampler.pmf(NO_RECEIVER, point.light) * world.lights.pdf_area(point.light);
+                    sampler.pmf(NO_RECEIVER, point.light) * world.lights.pdf_area(&point);
                 assert!(
                     (entry.p_src - expected_p).abs() <= 1e-6 * expected_p,
                     "p_src {} != pmf · pdf_area {expected_p}",

@@ -5,9 +5,11 @@
 //! the punctual lights' single points (counting measure). For a triangle light point x,
 //! `f_q(x) = f_s · L_e · |cos θ_q| |cos θ_x| / d²` per unit area; for a punctual light,
 //! `f_q(x) = f_s · I·falloff/d² · |cos θ_q|` per point (the light set's `li` already carries
-//! the 1/d²). A source density on the same mixed measure is `pmf · pdf_area` for triangles and
-//! `pmf` (a mass) for punctual lights, so every ratio p̂/p_src is taken in the measure of its own
-//! point and RIS over candidates of both kinds is unbiased.
+//! the 1/d²); for a direction ω of the environment (a point at infinity, in solid angle),
+//! `f_q(ω) = f_s · L(ω) · |cos θ_q|` per steradian, with no 1/d² and no cos θ_x. A source density
+//! on the same mixed measure is `pmf · pdf_area` for triangles, `pmf` (a mass) for punctual
+//! lights and `pmf · pdf_solid_angle` for the environment, so every ratio p̂/p_src is taken in
+//! the measure of its own point and RIS over candidates of every kind is unbiased.
 
 use glam::{Vec2, Vec3};
 
@@ -18,11 +20,12 @@ use crate::world::World;
 /// The unshadowed integrand `f_s · L_e · G` of one light point at a domain.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Contribution {
-    /// The RGB integrand (per unit area for triangle lights, per point for punctual ones).
+    /// The RGB integrand (per unit area for triangle lights, per point for punctual ones, per
+    /// steradian for the environment).
     pub f: Vec3,
     /// Unit direction from the shading point toward the light point.
     pub wi: Vec3,
-    /// Distance to the light point (infinite for directional lights).
+    /// Distance to the light point (infinite for directional lights and the environment).
     pub dist: f32,
 }
 
@@ -74,8 +77,9 @@ impl Domain {
         let bsdf = &self.bsdf;
         let cos_q = li.wi.dot(self.ns).abs();
         let mut f = bsdf.eval_with_local_wo(self.wo_local, li.wi) * li.li * cos_q;
-        if !is_delta {
-            // Area measure: the geometry term's cos θ_x / d².
+        if !is_delta && li.dist.is_finite() {
+            // Area measure: the geometry term's cos θ_x / d² (a point at infinity, the
+            // environment's, is measured in solid angle and has none).
             f *= y.n.dot(li.wi).abs() / (li.dist * li.dist);
         }
         (f.max_element() > 0.0 && f.is_finite()).then_some(Contribution {
@@ -92,10 +96,14 @@ impl Domain {
 
     /// Density in area measure at `y` of sampling a direction with the BSDF and hitting `y`
     /// (unshadowed): `pdf_solid_angle · |cos θ_x| / d²` times the probability that the ray
-    /// stops at `y` (its alpha coverage, docs/restir.md §14). 0 for punctual lights.
+    /// stops at `y` (its alpha coverage, docs/restir.md §14); for the environment, in solid
+    /// angle, the BSDF's density of the direction itself. 0 for punctual lights.
     pub(crate) fn pdf_bsdf_area(&self, world: &World, y: &LightPoint, c: &Contribution) -> f32 {
-        if world.lights.is_delta(y.light) || !c.dist.is_finite() {
+        if world.lights.is_delta(y.light) {
             return 0.0;
+        }
+        if !c.dist.is_finite() {
+            return self.bsdf.pdf_with(&self.wo_terms, c.wi);
         }
         self.bsdf.pdf_with(&self.wo_terms, c.wi) * y.n.dot(c.wi).abs() / (c.dist * c.dist)
             * world.lights.coverage(&world.scene, y)
