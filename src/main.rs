@@ -617,10 +617,16 @@ fn environment(args: &RenderArgs) -> Result<Option<Environment>> {
         bail!("--env-strength and --env-rotate apply to an --env map, and none is given");
     }
     if !(settings.strength.is_finite() && settings.strength >= 0.0) {
-        bail!("--env-strength {} must be a finite number >= 0", settings.strength);
+        bail!(
+            "--env-strength {} must be a finite number >= 0",
+            settings.strength
+        );
     }
     if !settings.rotate_degrees.is_finite() {
-        bail!("--env-rotate {} must be a finite number", settings.rotate_degrees);
+        bail!(
+            "--env-rotate {} must be a finite number",
+            settings.rotate_degrees
+        );
     }
     Ok(match (&args.env, args.background) {
         (Some(path), _) => Some(Environment::load(path, settings)?),

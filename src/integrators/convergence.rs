@@ -162,6 +162,19 @@ pub fn reference_along(
     layer: Layer,
 ) -> Reference {
     let world = World::new(scene.clone()).expect("world");
+    reference_in(world, scene, cameras, spp, path, layer)
+}
+
+/// [`reference_along`] in a world already built from `scene` (for example with an environment
+/// set on it).
+pub fn reference_in(
+    world: World,
+    scene: Scene,
+    cameras: Vec<Camera>,
+    spp: u32,
+    path: PathSettings,
+    layer: Layer,
+) -> Reference {
     let pt = IntegratorSettings::Path(path);
     let runs: Vec<Vec<f64>> = (0..REF_RUNS)
         .map(|seed| {

@@ -17,6 +17,8 @@ mod alpha_tests;
 #[cfg(test)]
 pub(crate) mod convergence;
 pub(crate) mod domain;
+#[cfg(test)]
+mod environment_tests;
 pub mod gbuffer;
 pub mod iteration;
 pub mod path;

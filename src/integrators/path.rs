@@ -146,8 +146,13 @@ impl<'w> PathTracer<'w> {
                         if let Some(point) = world.lights.environment_point(ray.dir.normalize()) {
                             let le = world.lights.radiance(scene, &point, -point.p);
                             if le != Vec3::ZERO {
-                                let weight =
-                                    self.emission_weight(depth, prev_pdf_bsdf, prev_p, prev_n, &point);
+                                let weight = self.emission_weight(
+                                    depth,
+                                    prev_pdf_bsdf,
+                                    prev_p,
+                                    prev_n,
+                                    &point,
+                                );
                                 out.add(depth <= 1, beta * le * weight);
                             }
                         }

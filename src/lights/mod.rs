@@ -324,7 +324,11 @@ impl LightSet {
     pub fn set_environment(&mut self, scene: &Scene, environment: Option<Environment>) {
         if environment.is_some() && self.scene_radius == 0.0 {
             let b = scene.bounds();
-            self.scene_radius = if b.is_empty() { 0.0 } else { 0.5 * b.diagonal() };
+            self.scene_radius = if b.is_empty() {
+                0.0
+            } else {
+                0.5 * b.diagonal()
+            };
         }
         self.environment = environment;
     }

@@ -173,7 +173,11 @@ mod tests {
         let n = weights.len() as f32;
         for (i, &w) in weights.iter().enumerate() {
             let want = w / 4.0 * n;
-            assert!((d.pdf_bin(i) - want).abs() < 1e-6, "bin {i}: pdf {}", d.pdf_bin(i));
+            assert!(
+                (d.pdf_bin(i) - want).abs() < 1e-6,
+                "bin {i}: pdf {}",
+                d.pdf_bin(i)
+            );
         }
         // Every u, including the ends of the bins, lands in a bin of positive weight whose pdf
         // is the one returned.
@@ -196,7 +200,13 @@ mod tests {
     fn two_dimensions_chi_square_against_the_weights() {
         let (w, h) = (7usize, 5usize);
         let weights: Vec<f32> = (0..w * h)
-            .map(|k| if k % 4 == 1 { 0.0 } else { 1.0 + (k % 9) as f32 })
+            .map(|k| {
+                if k % 4 == 1 {
+                    0.0
+                } else {
+                    1.0 + (k % 9) as f32
+                }
+            })
             .collect();
         let d = PiecewiseConstant2D::new(&weights, w, h).expect("distribution");
         assert_eq!(d.size(), (w, h));

@@ -1,6 +1,6 @@
 //! The environment light (docs/restir.md §15): radiance arriving from infinitely far away in
 //! every direction, given by an equirectangular (latitude–longitude) map of linear RGB radiance,
-//! or a constant sky (the 1 × 1 map).
+//! or a constant sky (a map of one column, by the same code).
 //!
 //! # Mapping
 //! In the map's frame (the world frame turned by the rotation about +Y), a unit direction
@@ -34,6 +34,9 @@ use crate::sampling::distribution::PiecewiseConstant2D;
 /// Most texels of a map (16384 × 8192): beyond it a file is refused before anything is
 /// allocated.
 pub const MAX_TEXELS: u64 = 1 << 27;
+
+/// Rows of the map of a constant sky ([`Environment::constant`]).
+pub const CONSTANT_ROWS: u32 = 64;
 
 /// Longest side of a map, in texels.
 pub const MAX_SIDE: u32 = 65_536;
@@ -119,19 +122,25 @@ impl Environment {
         Self::build(width, height, texels, settings).map_err(EnvironmentError::Invalid)
     }
 
-    /// A constant sky of `radiance` (the 1 × 1 map).
+    /// A constant sky of `radiance`: a map one texel wide and [`CONSTANT_ROWS`] high, so that
+    /// the rows' sin θ weights make its sampling nearly uniform over the sphere (a 1 × 1 map
+    /// would be uniform in θ, whose density grows as 1/sin θ toward the poles).
     pub fn constant(radiance: Vec3) -> Result<Environment, EnvironmentError> {
         if !(radiance.is_finite() && radiance.min_element() >= 0.0) {
             return Err(EnvironmentError::Invalid(format!(
                 "background {radiance} must be finite and >= 0"
             )));
         }
-        Self::new(1, 1, vec![radiance], EnvironmentSettings::default())
+        let texels = vec![radiance; CONSTANT_ROWS as usize];
+        Self::new(1, CONSTANT_ROWS, texels, EnvironmentSettings::default())
     }
 
     /// Loads an equirectangular map from a `.exr` (channels R, G, B) or `.hdr` (Radiance RGBE)
     /// file. Every error names the file.
-    pub fn load(path: &Path, settings: EnvironmentSettings) -> Result<Environment, EnvironmentError> {
+    pub fn load(
+        path: &Path,
+        settings: EnvironmentSettings,
+    ) -> Result<Environment, EnvironmentError> {
         let file_error = |reason: String| EnvironmentError::File {
             path: path.to_owned(),
             reason,
@@ -202,7 +211,8 @@ impl Environment {
             let theta = |k: usize| k as f64 * std::f64::consts::PI / h as f64;
             let sin_centre = (0.5 * (theta(j) + theta(j + 1))).sin() as f32;
             // The texel's solid angle: (2π / W) (cos θ_j − cos θ_{j+1}).
-            let omega = 2.0 * std::f64::consts::PI / w as f64 * (theta(j).cos() - theta(j + 1).cos());
+            let omega =
+                2.0 * std::f64::consts::PI / w as f64 * (theta(j).cos() - theta(j + 1).cos());
             for t in row {
                 let y = luminance(*t);
                 weights.push(y * sin_centre);

@@ -32,7 +32,9 @@ pub(super) fn decode(bytes: &[u8]) -> Result<(u32, u32, Vec<Vec3>), String> {
                 }
             })?;
         *at += end + 1;
-        Ok(String::from_utf8_lossy(&rest[..end]).trim_end_matches('\r').to_string())
+        Ok(String::from_utf8_lossy(&rest[..end])
+            .trim_end_matches('\r')
+            .to_string())
     };
     let first = line(&mut at)?;
     if !first.starts_with("#?") {
@@ -94,16 +96,22 @@ fn parse_resolution(line: &str) -> Result<(u32, u32), String> {
             .ok()
             .filter(|&n| n <= MAX_SIDE as u64)
             .map(|n| n as u32)
-            .ok_or_else(|| format!("bad size {s:?} in the resolution line {line:?} (at most {MAX_SIDE})"))
+            .ok_or_else(|| {
+                format!("bad size {s:?} in the resolution line {line:?} (at most {MAX_SIDE})")
+            })
     };
     match parts.as_slice() {
         ["-Y", h, "+X", w] => Ok((number(w)?, number(h)?)),
-        [a, _, b, _] if ["-Y", "+Y", "-X", "+X"].contains(a) && ["-Y", "+Y", "-X", "+X"].contains(b) => {
+        [a, _, b, _]
+            if ["-Y", "+Y", "-X", "+X"].contains(a) && ["-Y", "+Y", "-X", "+X"].contains(b) =>
+        {
             Err(format!(
                 "unsupported orientation {line:?} (only -Y height +X width is read)"
             ))
         }
-        _ => Err(format!("bad resolution line {line:?} (expected -Y height +X width)")),
+        _ => Err(format!(
+            "bad resolution line {line:?} (expected -Y height +X width)"
+        )),
     }
 }
 
@@ -141,7 +149,9 @@ impl Reader<'_> {
         if (8..=0x7fff).contains(&w) && head[0] == 2 && head[1] == 2 && head[2] & 0x80 == 0 {
             let n = ((head[2] as usize) << 8) | head[3] as usize;
             if n != w {
-                return Err(format!("run-length scanline of {n} pixels, the width is {w}"));
+                return Err(format!(
+                    "run-length scanline of {n} pixels, the width is {w}"
+                ));
             }
             for c in 0..4 {
                 let mut x = 0usize;

@@ -19,7 +19,11 @@ pub(crate) fn test_map() -> (Vec<Vec3>, impl Fn(usize) -> bool) {
                 Vec3::ZERO
             } else {
                 let (x, y) = (k % w, k / w);
-                Vec3::new(0.1 + (x % 5) as f32, 0.2 * (1 + y) as f32, 0.05 * (x + y) as f32)
+                Vec3::new(
+                    0.1 + (x % 5) as f32,
+                    0.2 * (1 + y) as f32,
+                    0.05 * (x + y) as f32,
+                )
             }
         })
         .collect();
@@ -49,10 +53,15 @@ fn the_mapping_is_cycles_equirectangular_in_gltf_axes() {
     let mut rng = Rng::new(3, 1);
     let turned = Environment::new(1, 1, vec![Vec3::ONE], settings(37.0)).expect("environment");
     for _ in 0..1000 {
-        let uv = rng.next_vec2().clamp(Vec2::splat(1e-3), Vec2::splat(1.0 - 1e-3));
+        let uv = rng
+            .next_vec2()
+            .clamp(Vec2::splat(1e-3), Vec2::splat(1.0 - 1e-3));
         for e in [&env, &turned] {
             let back = e.uv_of(e.direction_of(uv));
-            assert!(close(back, uv) || (back.x - uv.x).abs() > 0.999, "{uv} -> {back}");
+            assert!(
+                close(back, uv) || (back.x - uv.x).abs() > 0.999,
+                "{uv} -> {back}"
+            );
         }
     }
     // Rotating by 90° about +Y turns the map's centre from +X to −Z.
@@ -115,8 +124,8 @@ fn direction_sampler_matches_its_density() {
     let to_world = |w: Vec3| Vec3::new(w.x, w.z, -w.y);
     let pdf = |w: Vec3| env.pdf_direction(to_world(w)) as f64;
     grid.test(n, |k| Some(draws[k]), pdf)
-    .check(SIGNIFICANCE, 2)
-    .expect("the direction sampler follows pdf_direction");
+        .check(SIGNIFICANCE, 2)
+        .expect("the direction sampler follows pdf_direction");
     // ∫ pdf dω = 1 (Gauss–Legendre over the grid's cells).
     let integral: f64 = grid.with_sub(8).expected_counts(1, pdf).iter().sum();
     assert!((integral - 1.0).abs() < 2e-3, "∫ pdf dω = {integral}");
@@ -169,10 +178,15 @@ fn power_is_pi_r_squared_times_the_luminance_integral() {
 #[test]
 fn bad_texels_and_settings_are_errors() {
     let bad = |texels: Vec<Vec3>, s: EnvironmentSettings| {
-        Environment::new(2, 1, texels, s).expect_err("an error").to_string()
+        Environment::new(2, 1, texels, s)
+            .expect_err("an error")
+            .to_string()
     };
     let ok = vec![Vec3::ONE; 2];
-    let e = bad(vec![Vec3::ONE, Vec3::new(0.0, f32::NAN, 0.0)], settings(0.0));
+    let e = bad(
+        vec![Vec3::ONE, Vec3::new(0.0, f32::NAN, 0.0)],
+        settings(0.0),
+    );
     assert!(e.contains("texel (1, 0)") && e.contains("finite"), "{e}");
     let e = bad(vec![Vec3::new(-1.0, 0.0, 0.0), Vec3::ONE], settings(0.0));
     assert!(e.contains("texel (0, 0)"), "{e}");
@@ -194,8 +208,8 @@ fn bad_texels_and_settings_are_errors() {
 
 /// A flat (uncompressed) `.hdr` file of `w × h` RGBE pixels.
 fn flat_hdr(w: usize, h: usize, pixel: impl Fn(usize, usize) -> [u8; 4]) -> Vec<u8> {
-    let mut out = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nEXPOSURE=1.0\n\n-Y {h} +X {w}\n")
-        .into_bytes();
+    let mut out =
+        format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nEXPOSURE=1.0\n\n-Y {h} +X {w}\n").into_bytes();
     for y in 0..h {
         for x in 0..w {
             out.extend(pixel(x, y));
@@ -281,15 +295,47 @@ fn bad_hdr_files_are_errors_naming_the_problem() {
         ("truncated.hdr", truncated.to_vec(), "truncated"),
         ("truncated_rle.hdr", rle, "truncated"),
         ("magic.hdr", b"P6\n4 2\n255\n".to_vec(), "#?"),
-        ("absurd.hdr", b"#?RADIANCE\n\n-Y 100000 +X 100000\n".to_vec(), "at most"),
-        ("big.hdr", b"#?RADIANCE\n\n-Y 60000 +X 60000\n".to_vec(), "too large"),
+        (
+            "absurd.hdr",
+            b"#?RADIANCE\n\n-Y 100000 +X 100000\n".to_vec(),
+            "at most",
+        ),
+        (
+            "big.hdr",
+            b"#?RADIANCE\n\n-Y 60000 +X 60000\n".to_vec(),
+            "too large",
+        ),
         ("empty.hdr", b"#?RADIANCE\n\n-Y 0 +X 4\n".to_vec(), "empty"),
-        ("few_bytes.hdr", b"#?RADIANCE\n\n-Y 8192 +X 16384\n1234".to_vec(), "truncated"),
-        ("xyze.hdr", b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 1 +X 1\n0000".to_vec(), "FORMAT"),
-        ("flipped.hdr", b"#?RADIANCE\n\n+Y 1 +X 1\n0000".to_vec(), "orientation"),
-        ("no_resolution.hdr", b"#?RADIANCE\n\n".to_vec(), "truncated header"),
-        ("garbage.hdr", b"#?RADIANCE\n\nhello world\n".to_vec(), "resolution"),
-        ("old_rle.hdr", flat_hdr(2, 1, |x, _| [1, 1, 1, x as u8]), "old-style"),
+        (
+            "few_bytes.hdr",
+            b"#?RADIANCE\n\n-Y 8192 +X 16384\n1234".to_vec(),
+            "truncated",
+        ),
+        (
+            "xyze.hdr",
+            b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 1 +X 1\n0000".to_vec(),
+            "FORMAT",
+        ),
+        (
+            "flipped.hdr",
+            b"#?RADIANCE\n\n+Y 1 +X 1\n0000".to_vec(),
+            "orientation",
+        ),
+        (
+            "no_resolution.hdr",
+            b"#?RADIANCE\n\n".to_vec(),
+            "truncated header",
+        ),
+        (
+            "garbage.hdr",
+            b"#?RADIANCE\n\nhello world\n".to_vec(),
+            "resolution",
+        ),
+        (
+            "old_rle.hdr",
+            flat_hdr(2, 1, |x, _| [1, 1, 1, x as u8]),
+            "old-style",
+        ),
     ];
     for (name, bytes, needle) in cases {
         let path = write(name, &bytes);
@@ -312,19 +358,30 @@ fn bad_hdr_files_are_errors_naming_the_problem() {
 
 #[test]
 fn exr_maps_load_and_nan_texels_are_errors() {
-    let rgb = vec![[1.0f32, 0.5, 0.25], [0.0, 0.0, 0.0], [2.0, 2.0, 2.0], [0.1, 0.2, 0.3]];
+    let rgb = vec![
+        [1.0f32, 0.5, 0.25],
+        [0.0, 0.0, 0.0],
+        [2.0, 2.0, 2.0],
+        [0.1, 0.2, 0.3],
+    ];
     let image = crate::film::Image::from_rgb(2, 2, &rgb).expect("image");
     let path = write("map.exr", &[]);
     crate::film::write_exr(&image, &path).expect("write");
     let env = Environment::load(&path, EnvironmentSettings::default()).expect("loads");
     assert_eq!(env.size(), (2, 2));
     // Row 0 is the top: (u < 0.5, upper hemisphere) reads texel (0, 0).
-    assert_eq!(env.radiance(Vec3::new(0.0, 0.5, -1.0)), Vec3::new(1.0, 0.5, 0.25));
+    assert_eq!(
+        env.radiance(Vec3::new(0.0, 0.5, -1.0)),
+        Vec3::new(1.0, 0.5, 0.25)
+    );
     let mut bad = rgb.clone();
     bad[2][1] = f32::NAN;
     let nan_path = write("nan.exr", &[]);
-    crate::film::write_exr(&crate::film::Image::from_rgb(2, 2, &bad).unwrap(), &nan_path)
-        .expect("write");
+    crate::film::write_exr(
+        &crate::film::Image::from_rgb(2, 2, &bad).unwrap(),
+        &nan_path,
+    )
+    .expect("write");
     let e = Environment::load(&nan_path, EnvironmentSettings::default())
         .expect_err("NaN")
         .to_string();
