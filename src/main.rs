@@ -597,11 +597,11 @@ fn parse_rgb(s: &str) -> Result<glam::Vec3, String> {
         .map(|p| p.parse::<f32>())
         .collect::<Result<_, _>>()
         .map_err(|_| format!("{s:?} is not R,G,B (three numbers)"))?;
-    match values.as_slice() {
-        &[r, g, b] if values.iter().all(|v| v.is_finite() && *v >= 0.0) => {
+    match *values.as_slice() {
+        [r, g, b] if values.iter().all(|v| v.is_finite() && *v >= 0.0) => {
             Ok(glam::Vec3::new(r, g, b))
         }
-        &[_, _, _] => Err(format!("{s:?}: each of R,G,B must be finite and >= 0")),
+        [_, _, _] => Err(format!("{s:?}: each of R,G,B must be finite and >= 0")),
         _ => Err(format!("{s:?} is not R,G,B (three numbers)")),
     }
 }

@@ -332,3 +332,84 @@ fn info_reports_alpha_materials() {
     ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
 }
+
+/// A flat Radiance `.hdr` of `w × h` pixels of one RGBE value.
+fn hdr_file(path: &Path, w: usize, h: usize, pixel: [u8; 4]) {
+    let mut bytes = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+    for _ in 0..w * h {
+        bytes.extend(pixel);
+    }
+    std::fs::write(path, bytes).expect("write the map");
+}
+
+#[test]
+fn env_and_background_render_and_bad_ones_are_errors() {
+    let dir = out_dir("environment");
+    let out = dir.join("x.exr").display().to_string();
+    let map = dir.join("sky.hdr");
+    hdr_file(&map, 8, 4, [128, 128, 128, 129]);
+    let map = map.display().to_string();
+    let small = ["--width", "8", "--height", "8", "--spp", "1"];
+    let run = |extra: &[&str]| {
+        let mut args = vec!["render", "-o", out.as_str()];
+        args.extend(small);
+        args.extend(extra);
+        restir(&args)
+    };
+    for extra in [
+        vec!["--background", "0.5,0.4,0.3"],
+        vec![
+            "--env",
+            map.as_str(),
+            "--env-strength",
+            "2",
+            "--env-rotate",
+            "30",
+        ],
+        vec!["--env", map.as_str(), "--integrator", "restir"],
+    ] {
+        let r = run(&extra);
+        assert!(
+            r.status.success(),
+            "{extra:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+    }
+    // Bad files: one error line naming the file.
+    let truncated = dir.join("truncated.hdr");
+    let mut bytes = std::fs::read(&map).expect("map");
+    bytes.truncate(bytes.len() - 10);
+    std::fs::write(&truncated, bytes).expect("write");
+    let truncated = truncated.display().to_string();
+    assert_one_line_error(
+        &run(&["--env", &truncated]),
+        &["truncated.hdr", "truncated"],
+    );
+    assert_one_line_error(&run(&["--env", "no/such/sky.exr"]), &["no/such/sky.exr"]);
+    // Settings: one error line.
+    assert_one_line_error(
+        &run(&["--env", &map, "--env-strength=-1"]),
+        &["--env-strength", "-1"],
+    );
+    assert_one_line_error(
+        &run(&["--env", &map, "--env-rotate", "inf"]),
+        &["--env-rotate"],
+    );
+    assert_one_line_error(&run(&["--env-strength", "2"]), &["--env-strength", "--env"]);
+    // Conflicts and malformed colours: rejected by the parser with exit code 2.
+    for (extra, needle) in [
+        (
+            vec!["--env", map.as_str(), "--background", "1,1,1"],
+            "--background",
+        ),
+        (vec!["--background", "1,2"], "R,G,B"),
+        (vec!["--background", "1,nan,1"], "finite"),
+        (vec!["--background", "1,-1,1"], "finite"),
+    ] {
+        let r = run(&extra);
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert!(stderr.contains(needle), "{extra:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}

@@ -242,7 +242,8 @@ impl Environment {
         let d = (self.map_from_world * w).normalize_or_zero();
         let phi = d.z.atan2(d.x);
         let mut u = 0.5 + phi / (2.0 * PI);
-        if !(u < 1.0) {
+        // φ = π (and a NaN from a zero vector) wraps to the left edge.
+        if u >= 1.0 || u.is_nan() {
             u = 0.0;
         }
         // θ by atan2, accurate near the poles where acos(y) is not.
@@ -269,7 +270,7 @@ impl Environment {
 
     /// Radiance arriving from the world direction `w` (any length; zero for a zero vector).
     pub fn radiance(&self, w: Vec3) -> Vec3 {
-        if !(w.length_squared() > 0.0) {
+        if w.length_squared() <= 0.0 || w.is_nan() {
             return Vec3::ZERO;
         }
         self.radiance[self.texel(self.uv_of(w))]
@@ -302,7 +303,7 @@ impl Environment {
         let d = (self.map_from_world * w).normalize_or_zero();
         // From x and z, accurate near the poles where 1 − y² cancels.
         let sin_theta = Vec2::new(d.x, d.z).length();
-        if !(sin_theta > 0.0) {
+        if sin_theta <= 0.0 || sin_theta.is_nan() {
             return 0.0;
         }
         distribution.pdf(self.uv_of(w)) / (2.0 * PI * PI * sin_theta)

@@ -48,7 +48,7 @@ fn the_mapping_is_cycles_equirectangular_in_gltf_axes() {
     assert!(env.uv_of(Vec3::Y).y < 1e-6);
     assert!(env.uv_of(Vec3::NEG_Y).y > 1.0 - 1e-6);
     let u_back = env.uv_of(Vec3::NEG_X).x;
-    assert!(u_back < 1e-6 || u_back > 1.0 - 1e-6, "−X at u = {u_back}");
+    assert!(!(1e-6..=1.0 - 1e-6).contains(&u_back), "−X at u = {u_back}");
     // Round trips.
     let mut rng = Rng::new(3, 1);
     let turned = Environment::new(1, 1, vec![Vec3::ONE], settings(37.0)).expect("environment");
