@@ -11,9 +11,9 @@
 //! `p_bsdf(x) = pdf_solid_angle · |cos θ_x| / d²` (0 for punctual lights, which BSDF sampling
 //! cannot hit). The environment's points are directions, in solid angle: `p_light = pmf ·
 //! pdf_solid_angle` and `p_bsdf = pdf_solid_angle` of the BSDF, and a BSDF candidate that
-//! escapes is an environment candidate (docs/restir.md §15). Both strategies are combined with the balance heuristic in that common measure,
-//! `w = p̂(x) / (M_l p_light(x) + M_b p_bsdf(x))`, which for M_b = 0 is the plain RIS weight
-//! `(1/M) p̂ / p_src`.
+//! escapes is an environment candidate (docs/restir.md §15). Both strategies are combined with
+//! the balance heuristic in that common measure, `w = p̂(x) / (M_l p_light(x) + M_b p_bsdf(x))`,
+//! which for M_b = 0 is the plain RIS weight `(1/M) p̂ / p_src`.
 //!
 //! A BSDF candidate is found by tracing a ray, so it is visible by construction, and the MIS
 //! weights above sum to one only at light points that are visible from q: with BSDF candidates
