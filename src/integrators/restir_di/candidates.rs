@@ -219,8 +219,9 @@ pub(crate) fn initial_reservoir(
     (out, rays)
 }
 
-/// Samples the BSDF and traces the direction; the emitter point it hits, or the environment's
-/// point in its direction when it escapes, if any.
+/// Samples the BSDF and traces the direction; the emitter point it hits, if any, passing every
+/// surface that is not fully covered (docs/restir.md §14), or the environment's point in its
+/// direction when it escapes (§15).
 fn bsdf_candidate(
     world: &World,
     bsdf: &Bsdf,
@@ -239,7 +240,9 @@ fn bsdf_candidate(
         bs.wi,
         f32::INFINITY,
     );
-    let Some(hit) = world.intersect(&ray) else {
+    // Only fully covered surfaces stop the ray: a BSDF candidate seen through a partly
+    // transparent surface would have a density the resampling weight cannot know (§14).
+    let Some(hit) = world.intersect_covered(&ray) else {
         return world.lights.environment_point(bs.wi);
     };
     let light = world.lights.light_of_hit(hit.instance, hit.prim)?;
