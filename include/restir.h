@@ -5,9 +5,12 @@
  * - Every fallible function returns a restir_result; RESTIR_OK is 0. When a context is given,
  *   restir_context_last_error(ctx) holds a one-line message about the last call.
  * - Out-parameters are written only when the call returns RESTIR_OK.
- * - Handles (restir_context, restir_scene) are opaque; each constructor's result is owned by
- *   the caller and freed with the matching _free function. Strings returned by the library
- *   belong to the library (never free them).
+ * - Handles (restir_context, restir_scene, restir_render_result) are opaque; each
+ *   constructor's result is owned by the caller and freed with the matching _free function.
+ *   Strings returned by the library belong to the library (never free them).
+ * - Structs only grow by appending fields; each says its version by its size (struct_size,
+ *   or restir_scene_desc.material_struct_size for materials). Fill them with their _init
+ *   function: restir_render_settings_init(&s, sizeof s).
  * - No panic or exception crosses this boundary: an internal bug returns RESTIR_PANIC.
  *   Callbacks given to the library must not throw.
  * - Thread safety is stated per function.
@@ -95,14 +98,97 @@ typedef enum restir_sampler {
   RESTIR_SAMPLER_SOBOL = 1,
 } restir_sampler;
 
+// The MIS weights of ReSTIR's reuse (the `bias_correction` fields). Stable values.
+typedef enum restir_bias_correction {
+  // The paper's 1/M weights: cheap, biased where the pixels' domains differ.
+  RESTIR_BIAS_CORRECTION_NONE = 0,
+  // The generalised balance heuristic: unbiased, cost quadratic in the neighbours.
+  RESTIR_BIAS_CORRECTION_TALBOT = 1,
+  // Pairwise MIS with the canonical sample: unbiased, cost linear in the neighbours.
+  RESTIR_BIAS_CORRECTION_PAIRWISE = 2,
+} restir_bias_correction;
+
+// How a material's base colour alpha shapes its surface (the `alpha_mode` field of
+// `restir_material`; glTF's `alphaMode`). Stable values.
+typedef enum restir_alpha_mode {
+  // The surface is solid everywhere; alpha is ignored.
+  RESTIR_ALPHA_OPAQUE = 0,
+  // The surface exists where alpha >= `alpha_cutoff` and is cut away elsewhere.
+  RESTIR_ALPHA_MASK = 1,
+  // Stochastic transparency: a ray meets the surface with probability alpha.
+  RESTIR_ALPHA_BLEND = 2,
+} restir_alpha_mode;
+
 // A library context: holds the message of the last failed call made with it. Create with
 // `restir_context_new`, free with `restir_context_free`.
 typedef struct restir_context restir_context;
+
+// A finished render: the image with its AOV layers and the counters. Created by
+// `restir_render`, freed with `restir_render_result_free`; read-only in between.
+typedef struct restir_render_result restir_render_result;
 
 // A scene made ready to render (its ray-tracing structure built). Create with
 // `restir_scene_load_file`, `restir_scene_load_memory` or `restir_scene_from_arrays`; free
 // with `restir_scene_free`.
 typedef struct restir_scene restir_scene;
+
+// ReSTIR DI options (the `restir render` flags of the same names). Fill with
+// `restir_di_settings_init(&s, sizeof s)`, change fields, and point
+// `restir_render_settings.restir_di` at it. Booleans are 0 or 1. The struct only grows by
+// appending fields; `struct_size` says which version the caller has.
+typedef struct restir_di_settings {
+  // `sizeof(restir_di_settings)`, set by `restir_di_settings_init`.
+  uint32_t struct_size;
+  // Initial light candidates per pixel, at least 1. Default 32.
+  uint32_t candidates;
+  // Initial BSDF candidates per pixel (MIS-combined with the light candidates). Default 1.
+  uint32_t bsdf_candidates;
+  // Initial BSDF candidates per pixel where the first hit is glossy (GGX alpha < 0.2), in
+  // place of `bsdf_candidates`. Default 4.
+  uint32_t glossy_bsdf_candidates;
+  // Shadow-test each initial sample (BSDF candidates imply it). Default 0.
+  uint32_t visibility_reuse;
+  // Temporal reuse of the previous iteration's reservoirs. Default 0.
+  uint32_t temporal;
+  // Cap of the history's confidence in multiples of the current one, > 0. Default 20.
+  float m_cap;
+  // Spatial neighbours per pass, at most 16. Default 5.
+  uint32_t spatial_samples;
+  // Spatial reuse radius in pixels, >= 0. Default 5.
+  float radius;
+  // Spatial reuse passes. Default 1.
+  uint32_t spatial_passes;
+  // A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
+  uint32_t bias_correction;
+  // Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`). Default 0.
+  uint32_t visibility_cache;
+  // Draw light candidates from tiles of light points presampled each iteration. Must be 0
+  // with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
+  // the library turns them off itself, as the command line does). Default 1.
+  uint32_t light_tiles;
+} restir_di_settings;
+
+// ReSTIR GI options (the `restir render` flags `--gi-*`). Fill with
+// `restir_gi_settings_init(&s, sizeof s)`, change fields, and point
+// `restir_render_settings.restir_gi` at it. The longest path and the light sampler are
+// `restir_render_settings.max_depth` and `.light_sampler`. Booleans are 0 or 1. The struct only
+// grows by appending fields; `struct_size` says which version the caller has.
+typedef struct restir_gi_settings {
+  // `sizeof(restir_gi_settings)`, set by `restir_gi_settings_init`.
+  uint32_t struct_size;
+  // Temporal reuse of the previous iteration's reservoirs. Default 1.
+  uint32_t temporal;
+  // Cap of the history's confidence in multiples of the current one, > 0. Default 5.
+  float m_cap;
+  // Spatial neighbours per pass, at most 16. Default 5.
+  uint32_t spatial_samples;
+  // Spatial reuse radius in pixels, >= 0. Default 10.
+  float radius;
+  // Spatial reuse passes. Default 1.
+  uint32_t spatial_passes;
+  // A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
+  uint32_t bias_correction;
+} restir_gi_settings;
 
 // Render settings. Fill with `restir_render_settings_default`, then change fields. The struct
 // only grows by appending fields; `struct_size` says which version the caller has.
@@ -137,16 +223,99 @@ typedef struct restir_render_settings {
   // A `restir_sampler` value. Default RESTIR_SAMPLER_SOBOL. (Appended in version 2: a
   // caller whose `struct_size` ends before it gets the default.)
   uint32_t sampler;
+  // ReSTIR DI options (see `restir_di_settings`), for RESTIR_INTEGRATOR_RESTIR_DI and
+  // RESTIR_INTEGRATOR_RESTIR; NULL for the defaults. Must be NULL for the path tracer. Only
+  // read during the render call. Default NULL. (Appended in version 3, as are the fields
+  // after it: a caller whose `struct_size` ends before them gets their defaults.)
+  const struct restir_di_settings *restir_di;
+  // ReSTIR GI options (see `restir_gi_settings`), for RESTIR_INTEGRATOR_RESTIR; NULL for the
+  // defaults. Must be NULL for the other integrators. Only read during the render call.
+  // Default NULL.
+  const struct restir_gi_settings *restir_gi;
+  // AOV layers to record beside the colour: a comma list of the command line's `--aov`
+  // names (albedo, normal, depth, direct, indirect; m, w, light with a ReSTIR integrator;
+  // gi.m, gi.w with RESTIR_INTEGRATOR_RESTIR), or NULL or "" for none. `restir_render_to_exr`
+  // and `restir_render_result_write_exr` write them into the file, `restir_render` makes them
+  // readable with `restir_render_result_copy_layer`; `restir_render_to_buffer` (colour only)
+  // rejects them. Only read during the render call. Default NULL.
+  const char *aovs;
 } restir_render_settings;
 
 // Progress callback: called after every iteration with the fraction of the budget spent, in
 // [0, 1], on the thread that called the render function. Return non-zero to cancel the render
-// (the call then returns RESTIR_CANCELLED and writes nothing). It must not throw or unwind.
+// (`restir_render_to_buffer` and `restir_render_to_exr` then return RESTIR_CANCELLED and write
+// nothing; `restir_render` succeeds with the iterations done and says `cancelled` in its
+// statistics). It must not throw or unwind.
 typedef int (*restir_progress_fn)(void *user,
                                   float fraction);
 
+// The counters of a finished render (`restir_render_result_stats`). Set `struct_size =
+// sizeof(restir_render_stats)` before the call; the library writes that many bytes. The
+// struct only grows by appending fields. The ReSTIR counters are 0 unless `restir_di` (or
+// `restir_gi`) is 1.
+typedef struct restir_render_stats {
+  // `sizeof(restir_render_stats)`, set by the caller.
+  uint32_t struct_size;
+  // Iterations completed (samples per pixel for the path tracer).
+  uint32_t iterations;
+  // Camera samples taken: iterations x width x height.
+  uint64_t camera_samples;
+  // Rays traced, closest-hit and shadow, by every stage.
+  uint64_t rays;
+  // Samples dropped because they were NaN or infinite (none reaches the image).
+  uint64_t rejected_samples;
+  // Wall-clock seconds spent iterating.
+  double seconds;
+  // 1 when the progress callback stopped the render early, else 0.
+  uint32_t cancelled;
+  // 1 when ReSTIR DI rendered (RESTIR_INTEGRATOR_RESTIR_DI or RESTIR_INTEGRATOR_RESTIR).
+  uint32_t restir_di;
+  // 1 when ReSTIR GI rendered (RESTIR_INTEGRATOR_RESTIR).
+  uint32_t restir_gi;
+  // ReSTIR DI: camera rays of the G-buffer.
+  uint64_t di_primary_rays;
+  // ReSTIR DI: rays of the BSDF candidates.
+  uint64_t di_bsdf_candidate_rays;
+  // ReSTIR DI: shadow rays of visibility reuse.
+  uint64_t di_visibility_rays;
+  // ReSTIR DI: shadow rays of the unbiased reuse weights.
+  uint64_t di_mis_shadow_rays;
+  // ReSTIR DI: shadow rays of the final shading.
+  uint64_t di_shading_rays;
+  // ReSTIR DI: shadow rays the visibility cache saved.
+  uint64_t di_cache_saved_rays;
+  // ReSTIR DI: seconds in the G-buffer pass (all iterations).
+  double di_seconds_gbuffer;
+  // ReSTIR DI: seconds drawing the initial candidates.
+  double di_seconds_initial_candidates;
+  // ReSTIR DI: seconds of visibility reuse.
+  double di_seconds_visibility;
+  // ReSTIR DI: seconds of temporal reuse.
+  double di_seconds_temporal;
+  // ReSTIR DI: seconds of spatial reuse.
+  double di_seconds_spatial;
+  // ReSTIR DI: seconds of the final shading.
+  double di_seconds_shading;
+  // ReSTIR GI: rays tracing the initial samples' paths.
+  uint64_t gi_sample_rays;
+  // ReSTIR GI: shadow rays of the unbiased reuse weights.
+  uint64_t gi_mis_shadow_rays;
+  // ReSTIR GI: rays of the final shading.
+  uint64_t gi_shading_rays;
+  // ReSTIR GI: seconds drawing the initial samples.
+  double gi_seconds_initial_sample;
+  // ReSTIR GI: seconds of temporal reuse.
+  double gi_seconds_temporal;
+  // ReSTIR GI: seconds of spatial reuse.
+  double gi_seconds_spatial;
+  // ReSTIR GI: seconds of the final shading.
+  double gi_seconds_shading;
+} restir_render_stats;
+
 // A glTF metallic-roughness material for `restir_scene_from_arrays`. Fields not listed
-// (textures, KHR_materials_specular) take glTF's defaults.
+// (textures, KHR_materials_specular) take glTF's defaults. An array of them has the stride
+// `restir_scene_desc.material_struct_size`: the struct only grows by appending fields, and a
+// caller whose materials end before a field gets its default.
 typedef struct restir_material {
   // Linear RGBA base colour, each in [0, 1].
   float base_color[4];
@@ -158,6 +327,13 @@ typedef struct restir_material {
   float emissive[3];
   // Non-zero: back faces shade and emit like front faces.
   uint32_t double_sided;
+  // A `restir_alpha_mode` value; the alpha is `base_color[3]`. Default RESTIR_ALPHA_OPAQUE.
+  // (Appended in version 2, as is `alpha_cutoff`.)
+  uint32_t alpha_mode;
+  // RESTIR_ALPHA_MASK: the smallest alpha that is solid, finite and >= 0 (above 1 cuts the
+  // whole surface away, which the scene reports as a warning); unused by the other modes.
+  // Default 0.5 (glTF's).
+  float alpha_cutoff;
 } restir_material;
 
 // A punctual light (KHR_lights_punctual semantics, radiometric units) for
@@ -194,7 +370,9 @@ typedef struct restir_camera {
 } restir_camera;
 
 // A scene as arrays, for `restir_scene_from_arrays`. One triangle mesh placed once (object
-// space = world space). Set `struct_size = sizeof(restir_scene_desc)`.
+// space = world space). Set `struct_size = sizeof(restir_scene_desc)` and
+// `material_struct_size = sizeof(restir_material)`. The struct only grows by appending
+// fields; `struct_size` says which version the caller has.
 typedef struct restir_scene_desc {
   // `sizeof(restir_scene_desc)` as the caller's header declares it.
   uint32_t struct_size;
@@ -219,6 +397,10 @@ typedef struct restir_scene_desc {
   // The camera, or NULL for one that frames the geometry (as the CLI does for a scene
   // without cameras).
   const struct restir_camera *camera;
+  // The stride of `materials` in bytes: `sizeof(restir_material)` (or the size of an older
+  // version of it). 0 is an error, not a default. (Appended in version 2: a caller whose
+  // `struct_size` ends before it has materials of the first version, without alpha.)
+  uint32_t material_struct_size;
 } restir_scene_desc;
 
 // Every code, in value order.
@@ -285,15 +467,32 @@ uint32_t restir_version_minor(void);
 // Thread safety: may be called from any thread.
 uint32_t restir_version_patch(void);
 
-// Fills `*settings` with the defaults (those of the `restir render` command line) and sets
-// `struct_size`. Writes exactly `sizeof(restir_render_settings)` bytes of this version: a
-// later version that grows the struct adds a new function rather than changing this one.
+// Fills `*settings` with the defaults of version 2 of the struct (those of the
+// `restir render` command line) and sets `struct_size` to that version's size: it writes the
+// fields up to `sampler` and nothing after them, as it always has, so a program built against
+// an older header stays safe. New code calls `restir_render_settings_init(&s, sizeof s)`,
+// which also fills the fields appended since (a struct filled here renders with their
+// defaults, whatever they hold).
 //
 // Errors: RESTIR_NULL_ARGUMENT. Thread safety: may be called from any thread.
 //
 // # Safety
-// `settings` must be NULL or point to writable storage for one `restir_render_settings`.
+// `settings` must be NULL or point to writable storage for a version-2
+// `restir_render_settings` (the fields up to `sampler`).
 enum restir_result restir_render_settings_default(struct restir_render_settings *settings);
+
+// Fills the first `struct_size` bytes of `*settings` with the defaults (those of the
+// `restir render` command line) and sets `struct_size`. Pass `sizeof(restir_render_settings)`.
+//
+// Errors: RESTIR_NULL_ARGUMENT; RESTIR_INVALID_ARGUMENT when `struct_size` is not the size of a
+// version of the struct, RESTIR_UNSUPPORTED when it is larger than this library's (a header
+// newer than the library); nothing is written then. Thread safety: may be called from any
+// thread.
+//
+// # Safety
+// `settings` must be NULL or point to `struct_size` writable bytes.
+enum restir_result restir_render_settings_init(struct restir_render_settings *settings,
+                                               size_t struct_size);
 
 // Renders `scene` into the caller's buffer: `width × height` RGBA pixels of 32-bit floats,
 // row-major, top row first, linear radiance in RGB and A = 1. `rgba_len` is the buffer's
@@ -321,9 +520,9 @@ enum restir_result restir_render_to_buffer(const struct restir_context *ctx,
                                            restir_progress_fn progress,
                                            void *user);
 
-// Renders `scene` and writes an OpenEXR file at `path` (32-bit float R, G, B, lossless),
-// the same file the `restir render` command line writes for the same settings. The file is
-// written only on success.
+// Renders `scene` and writes an OpenEXR file at `path` (32-bit float R, G, B and the AOV
+// layers `settings.aovs` asks for, lossless), the same file the `restir render` command line
+// writes for the same settings (`--aov` for `aovs`). The file is written only on success.
 //
 // Errors: as `restir_render_to_buffer` (without RESTIR_BUFFER_TOO_SMALL), plus
 // RESTIR_IO_ERROR when the file cannot be written. Ownership: `path` is only read during the
@@ -337,6 +536,131 @@ enum restir_result restir_render_to_exr(const struct restir_context *ctx,
                                         const char *path,
                                         restir_progress_fn progress,
                                         void *user);
+
+// Fills the first `struct_size` bytes of `*settings` with the library's ReSTIR DI defaults
+// (those of `restir render`) and sets `struct_size`. Pass `sizeof(restir_di_settings)`.
+//
+// Errors: RESTIR_NULL_ARGUMENT; RESTIR_INVALID_ARGUMENT when `struct_size` is not the size of a
+// version of the struct, RESTIR_UNSUPPORTED when it is larger than this library's (a newer
+// header); nothing is written then. Thread safety: may be called from any thread.
+//
+// # Safety
+// `settings` must be NULL or point to `struct_size` writable bytes.
+enum restir_result restir_di_settings_init(struct restir_di_settings *settings,
+                                           size_t struct_size);
+
+// Fills the first `struct_size` bytes of `*settings` with the library's ReSTIR GI defaults
+// (those of `restir render`) and sets `struct_size`. Pass `sizeof(restir_gi_settings)`.
+//
+// Errors and thread safety: as `restir_di_settings_init`.
+//
+// # Safety
+// `settings` must be NULL or point to `struct_size` writable bytes.
+enum restir_result restir_gi_settings_init(struct restir_gi_settings *settings,
+                                           size_t struct_size);
+
+// Renders `scene` as `settings` say (with the AOV layers `settings.aovs` asks for) and writes
+// a new result handle to `*out_result`. A render the progress callback stops early still
+// succeeds: its result holds the iterations done, and its stats say `cancelled = 1`.
+//
+// Errors: as `restir_render_to_exr` without RESTIR_IO_ERROR and RESTIR_CANCELLED;
+// `*out_result` is written only on success. Ownership: the caller owns the result and frees it
+// with `restir_render_result_free`; it holds no reference to the scene, the context or the
+// settings, which may be freed first. Thread safety: as `restir_render_to_buffer`.
+//
+// # Safety
+// As `restir_render_to_buffer`; `out_result` NULL or writable storage for one pointer.
+enum restir_result restir_render(const struct restir_context *ctx,
+                                 const struct restir_scene *scene,
+                                 const struct restir_render_settings *settings,
+                                 restir_progress_fn progress,
+                                 void *user,
+                                 struct restir_render_result **out_result);
+
+// Frees a result from `restir_render`, and with it the layer names it handed out. NULL is
+// ignored.
+//
+// Thread safety: no other call may use the result during or after this call.
+//
+// # Safety
+// `result` must be NULL or a result from `restir_render` not yet freed.
+void restir_render_result_free(struct restir_render_result *result);
+
+// Writes the render's counters to `*out_stats`, whose `struct_size` the caller sets to
+// `sizeof(restir_render_stats)`; exactly that many bytes are written.
+//
+// Errors: RESTIR_NULL_ARGUMENT; RESTIR_INVALID_ARGUMENT when `struct_size` is not the size of
+// a version of the struct, RESTIR_UNSUPPORTED when it is larger than this library's (a header
+// newer than the library); nothing is written then. Thread safety: any number of threads may
+// read one result at the same time.
+//
+// # Safety
+// `ctx` NULL or live; `result` NULL or live; `out_stats` NULL or `struct_size` writable bytes
+// whose first four hold `struct_size`.
+enum restir_result restir_render_result_stats(const struct restir_context *ctx,
+                                              const struct restir_render_result *result,
+                                              struct restir_render_stats *out_stats);
+
+// The number of layers of a result: 1 (the colour, layer 0, named "color", channels R, G, B)
+// plus one per AOV the settings asked for, in the order of the command line's `--aov` list
+// (albedo, normal, depth, direct, indirect, m, w, light, gi.m, gi.w). 0 for a NULL result.
+//
+// Thread safety: any number of threads may read one result at the same time.
+//
+// # Safety
+// `result` must be NULL or a live result.
+size_t restir_render_result_layer_count(const struct restir_render_result *result);
+
+// The name and channel count of layer `index` (0 to `restir_render_result_layer_count - 1`):
+// "color" (3: R, G, B), "albedo" (3: R, G, B), "normal" (3: X, Y, Z), "depth" (1),
+// "direct" (3), "indirect" (3), "m" (1), "w" (1), "light" (1), "gi.m" (1), "gi.w" (1).
+//
+// Errors: RESTIR_NULL_ARGUMENT, RESTIR_INVALID_ARGUMENT (index out of range). The out-params
+// are written only on success; either may be NULL when not wanted. Ownership: the name
+// belongs to the result and stays valid until `restir_render_result_free`. Thread safety: as
+// `restir_render_result_stats`.
+//
+// # Safety
+// `ctx` NULL or live; `result` NULL or live; `out_name` NULL or writable for one pointer;
+// `out_channels` NULL or writable for one `uint32_t`.
+enum restir_result restir_render_result_layer(const struct restir_context *ctx,
+                                              const struct restir_render_result *result,
+                                              size_t index,
+                                              const char **out_name,
+                                              uint32_t *out_channels);
+
+// Copies the layer called `name` (see `restir_render_result_layer`) into the caller's buffer:
+// `width × height × channels` 32-bit floats, row-major, top row first, a pixel's channels
+// together. Colour, albedo, direct and indirect are linear RGB (radiance in W/(m² sr)), normal
+// a world-space vector, depth the camera distance in scene units (+infinity where no sample
+// hit), m and w ReSTIR's reservoir confidence and contribution weight, light a light index
+// (-1 for none). `out_len` is the buffer's size in floats; only the layer's floats are
+// written, and only on success.
+//
+// Errors: RESTIR_NULL_ARGUMENT, RESTIR_INVALID_ARGUMENT (no such layer: the message lists the
+// result's layers), RESTIR_BUFFER_TOO_SMALL. Thread safety: as `restir_render_result_stats`
+// (the buffers must differ).
+//
+// # Safety
+// `ctx` NULL or live; `result` NULL or live; `name` NULL or nul-terminated; `out` NULL or
+// `out_len` writable floats not accessed by anyone else during the call.
+enum restir_result restir_render_result_copy_layer(const struct restir_context *ctx,
+                                                   const struct restir_render_result *result,
+                                                   const char *name,
+                                                   float *out,
+                                                   size_t out_len);
+
+// Writes the result as an OpenEXR file at `path`: the file `restir_render_to_exr` writes for
+// the same settings (R, G, B and the AOV layers, lossless 32-bit floats).
+//
+// Errors: RESTIR_NULL_ARGUMENT, RESTIR_IO_ERROR (the file cannot be written). Ownership:
+// `path` is only read during the call. Thread safety: as `restir_render_result_stats`.
+//
+// # Safety
+// `ctx` NULL or live; `result` NULL or live; `path` NULL or a nul-terminated UTF-8 string.
+enum restir_result restir_render_result_write_exr(const struct restir_context *ctx,
+                                                  const struct restir_render_result *result,
+                                                  const char *path);
 
 // Loads a `.gltf` or `.glb` file (external buffers and images relative to its folder), builds
 // its ray-tracing structure, and writes the new scene to `*out_scene`.
@@ -398,6 +722,19 @@ size_t restir_scene_warning_count(const struct restir_scene *scene);
 // # Safety
 // `scene` must be NULL or a live scene.
 size_t restir_scene_triangle_count(const struct restir_scene *scene);
+
+// Fills the first `struct_size` bytes of `*material` with glTF's default material (white,
+// metallic 1, roughness 1, no emission, single-sided, opaque, cutoff 0.5). Pass
+// `sizeof(restir_material)`.
+//
+// Errors: RESTIR_NULL_ARGUMENT; RESTIR_INVALID_ARGUMENT when `struct_size` is not the size of
+// a version of the struct, RESTIR_UNSUPPORTED when it is larger than this library's; nothing
+// is written then. Thread safety: may be called from any thread.
+//
+// # Safety
+// `material` must be NULL or point to `struct_size` writable bytes.
+enum restir_result restir_material_init(struct restir_material *material,
+                                        size_t struct_size);
 
 // Builds a scene from arrays (see `restir_scene_desc`), validating every index and value,
 // and writes it to `*out_scene` on success only.

@@ -159,6 +159,8 @@ fn render_from_arrays_in_process(out: &Path) {
             roughness: 0.9,
             emissive: [0.0; 3],
             double_sided: 0,
+            alpha_mode: restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32,
+            alpha_cutoff: 0.5,
         },
         restir_material {
             base_color: [0.0, 0.0, 0.0, 1.0],
@@ -166,6 +168,8 @@ fn render_from_arrays_in_process(out: &Path) {
             roughness: 1.0,
             emissive: [10.0, 9.0, 8.0],
             double_sided: 0,
+            alpha_mode: restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32,
+            alpha_cutoff: 0.5,
         },
     ];
     let spot = restir_punctual_light {
@@ -195,6 +199,7 @@ fn render_from_arrays_in_process(out: &Path) {
         lights: &spot,
         light_count: 1,
         camera: &camera,
+        material_struct_size: std::mem::size_of::<restir_material>() as u32,
     };
     let path = std::ffi::CString::new(out.to_str().unwrap()).unwrap();
     // SAFETY: every pointer is live for the calls; handles are freed once.
@@ -206,9 +211,11 @@ fn render_from_arrays_in_process(out: &Path) {
             restir_scene_from_arrays(ctx, &desc, &mut scene),
             restir_result::RESTIR_OK
         );
-        let mut settings = std::mem::zeroed();
+        // The current way to fill the settings (the C++ example and the old-header program use
+        // restir_render_settings_default, of version 2): the same image.
+        let mut settings: restir_render_settings = std::mem::zeroed();
         assert_eq!(
-            restir_render_settings_default(&mut settings),
+            restir_render_settings_init(&mut settings, std::mem::size_of_val(&settings)),
             restir_result::RESTIR_OK
         );
         settings.width = 32;
@@ -272,7 +279,7 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
     let flags = run(Command::new("pkg-config")
         .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig"))
         .args(["--cflags", "--libs", "restir"]));
-    for example in ["render_gltf", "from_arrays"] {
+    for example in ["render_gltf", "from_arrays", "restir_options"] {
         run(Command::new("g++")
             .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-o"])
             .arg(pkg.join(example))
@@ -320,6 +327,82 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
         &arrays_rust,
     );
 
+    // A C program built against the header before the ReSTIR options, AOVs, statistics and
+    // alpha materials (a verbatim copy) renders the same image against the current library.
+    let fixtures = root.join("tests/data/capi");
+    let old = pkg.join("old_header");
+    run(Command::new("gcc")
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-o"])
+        .arg(&old)
+        .arg(fixtures.join("old_header.c"))
+        .arg(format!("-I{}", fixtures.display()))
+        .args(flags.split_whitespace())
+        .arg(format!("-Wl,-rpath,{}", prefix.join("lib").display())));
+    let arrays_old = dir.join("from_arrays-old-header.exr");
+    run(Command::new(&old).arg(&arrays_old));
+    assert_same_pixels(
+        "the old-header program vs the same arrays from Rust",
+        &arrays_old,
+        &arrays_rust,
+    );
+
+    // ReSTIR options and AOVs through the C ABI write the command line's file, byte for byte
+    // (colour and every layer), and print statistics of the iterations asked for.
+    let options_cli = dir.join("restir_options-cli.exr");
+    run(Command::new(env!("CARGO_BIN_EXE_restir"))
+        .arg("render")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&options_cli)
+        .args([
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--spp",
+            "4",
+            "--seed",
+            "3",
+            "--integrator",
+            "restir",
+            "--max-depth",
+            "4",
+            "--candidates",
+            "8",
+            "--bsdf-candidates",
+            "2",
+            "--radius",
+            "3",
+            "--gi-spatial-samples",
+            "3",
+            "--gi-bias-correction",
+            "talbot",
+            "--aov",
+            "albedo,normal,depth,m,w,gi.m",
+        ]));
+    let options_c = dir.join("restir_options-cmake.exr");
+    let stdout = run(Command::new(build.join("restir_options"))
+        .arg(&scene)
+        .arg(&options_c));
+    assert!(
+        stdout.starts_with(&format!("iterations 4 camera_samples {} ", 4 * 32 * 24)),
+        "{stdout}"
+    );
+    assert!(stdout.contains(" cancelled 0 "), "{stdout}");
+    for layer in [
+        "color 3", "albedo 3", "normal 3", "depth 1", "m 1", "w 1", "gi.m 1",
+    ] {
+        assert!(
+            stdout.contains(&format!("\nlayer {layer} ")),
+            "no layer {layer}: {stdout}"
+        );
+    }
+    assert_same_pixels("restir_options vs the CLI", &options_c, &options_cli);
+    assert!(
+        std::fs::read(&options_c).unwrap() == std::fs::read(&options_cli).unwrap(),
+        "restir_options and the CLI wrote different files (the AOV layers differ)"
+    );
+
     // Misuse from C++.
     let report = run(&mut Command::new(build.join("misuse")));
     assert!(report.ends_with("0 failure(s)\n"), "{report}");
@@ -344,6 +427,13 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
         &vg,
         &build.join("from_arrays"),
         &[vg.join("from_arrays.exr").as_os_str()],
+        0,
+    );
+    valgrind(&vg, &old, &[vg.join("old_header.exr").as_os_str()], 0);
+    valgrind(
+        &vg,
+        &build.join("restir_options"),
+        &[scene.as_os_str(), vg.join("restir_options.exr").as_os_str()],
         0,
     );
     // A render's threads are joined before it returns, and the context's when it is freed: no

@@ -10,7 +10,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
 find_package(restir 0.1 REQUIRED)
 
-foreach(example render_gltf from_arrays misuse)
+foreach(example render_gltf from_arrays restir_options misuse)
   add_executable(${example} ${example}.cpp)
   target_link_libraries(${example} PRIVATE restir::restir)
   target_compile_options(${example} PRIVATE -Wall -Wextra -Werror)

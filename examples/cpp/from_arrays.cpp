@@ -54,8 +54,8 @@ int main(int argc, char** argv) {
     const std::vector<uint32_t> indices = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7};
     const std::vector<uint32_t> material_indices = {0, 0, 1, 1};
     const std::vector<restir_material> materials = {
-        {{0.8f, 0.8f, 0.8f, 1.0f}, 0.0f, 0.9f, {0.0f, 0.0f, 0.0f}, 0},
-        {{0.0f, 0.0f, 0.0f, 1.0f}, 0.0f, 1.0f, {10.0f, 9.0f, 8.0f}, 0},
+        {{0.8f, 0.8f, 0.8f, 1.0f}, 0.0f, 0.9f, {0.0f, 0.0f, 0.0f}, 0, RESTIR_ALPHA_OPAQUE, 0.5f},
+        {{0.0f, 0.0f, 0.0f, 1.0f}, 0.0f, 1.0f, {10.0f, 9.0f, 8.0f}, 0, RESTIR_ALPHA_OPAQUE, 0.5f},
     };
     restir_punctual_light spot = {};
     spot.kind = RESTIR_LIGHT_SPOT;
@@ -81,6 +81,7 @@ int main(int argc, char** argv) {
     desc.lights = &spot;
     desc.light_count = 1;
     desc.camera = &camera;
+    desc.material_struct_size = sizeof(restir_material);
 
     restir_context* raw_ctx = nullptr;
     restir_result r = restir_context_new(&raw_ctx);

@@ -48,7 +48,12 @@ int main() {
 
     const float positions[] = {-1, 0, -1, 1, 0, -1, 1, 0, 1};
     const uint32_t bad_indices[] = {0, 1, 3};
-    const restir_material material = {{0.5f, 0.5f, 0.5f, 1.0f}, 0.0f, 1.0f, {1, 1, 1}, 1};
+    restir_material material;
+    restir_material_init(&material, sizeof material);
+    material.base_color[0] = material.base_color[1] = material.base_color[2] = 0.5f;
+    material.metallic = 0.0f;
+    material.emissive[0] = material.emissive[1] = material.emissive[2] = 1.0f;
+    material.double_sided = 1;
     restir_scene_desc desc = {};
     desc.struct_size = sizeof desc;
     desc.positions = positions;
@@ -61,6 +66,17 @@ int main() {
            RESTIR_INVALID_ARGUMENT, ctx, "vertex 3");
     const uint32_t indices[] = {0, 2, 1};
     desc.indices = indices;
+    expect("material stride unset", restir_scene_from_arrays(ctx, &desc, &scene),
+           RESTIR_INVALID_ARGUMENT, ctx, "material_struct_size is 0");
+    desc.material_struct_size = sizeof material;
+    material.alpha_mode = 9;
+    expect("unknown alpha mode", restir_scene_from_arrays(ctx, &desc, &scene),
+           RESTIR_INVALID_ARGUMENT, ctx, "alpha_mode 9");
+    material.alpha_mode = RESTIR_ALPHA_OPAQUE;
+    restir_scene_desc newer = desc;
+    newer.struct_size = sizeof desc + 8;
+    expect("scene desc from a newer header", restir_scene_from_arrays(ctx, &newer, &scene),
+           RESTIR_UNSUPPORTED, ctx, "newer");
     if (restir_scene_from_arrays(ctx, &desc, &scene) != RESTIR_OK) return 1;
 
     restir_render_settings settings;
@@ -91,6 +107,57 @@ int main() {
     expect("struct_size too small",
            restir_render_to_buffer(ctx, scene, &old, rgba.data(), rgba.size(), nullptr, nullptr),
            RESTIR_INVALID_ARGUMENT, ctx, "struct_size 12");
+    restir_render_settings current;
+    restir_render_settings_init(&current, sizeof current);
+    current.width = 4;
+    current.height = 3;
+    current.spp = 1;
+    restir_render_settings newer_settings = current;
+    newer_settings.struct_size = sizeof current + 8;
+    expect("settings from a newer header",
+           restir_render_to_buffer(ctx, scene, &newer_settings, rgba.data(), rgba.size(), nullptr,
+                                   nullptr),
+           RESTIR_UNSUPPORTED, ctx, "newer");
+    expect("settings_init from a newer header",
+           restir_render_settings_init(&newer_settings, sizeof current + 8), RESTIR_UNSUPPORTED,
+           nullptr, nullptr);
+    restir_di_settings di;
+    restir_di_settings_init(&di, sizeof di);
+    di.m_cap = -1.0f;
+    current.restir_di = &di;
+    current.integrator = RESTIR_INTEGRATOR_RESTIR_DI;
+    restir_render_result* result = nullptr;
+    expect("negative M cap",
+           restir_render(ctx, scene, &current, nullptr, nullptr, &result),
+           RESTIR_INVALID_ARGUMENT, ctx, "m_cap");
+    di.m_cap = 20.0f;
+    current.aovs = "albedo,bogus";
+    expect("unknown AOV", restir_render(ctx, scene, &current, nullptr, nullptr, &result),
+           RESTIR_INVALID_ARGUMENT, ctx, "bogus");
+    current.aovs = "albedo";
+    expect("AOVs into an RGBA buffer",
+           restir_render_to_buffer(ctx, scene, &current, rgba.data(), rgba.size(), nullptr,
+                                   nullptr),
+           RESTIR_INVALID_ARGUMENT, ctx, "restir_render");
+    if (result != nullptr) {
+        std::printf("FAIL out_result written on failure\n");
+        ++failures;
+    }
+    expect("valid restir_render", restir_render(ctx, scene, &current, nullptr, nullptr, &result),
+           RESTIR_OK, ctx, "");
+    float albedo[4 * 3 * 3];
+    expect("unknown layer",
+           restir_render_result_copy_layer(ctx, result, "depth", albedo, 4 * 3 * 3),
+           RESTIR_INVALID_ARGUMENT, ctx, "color, albedo");
+    expect("layer buffer too small",
+           restir_render_result_copy_layer(ctx, result, "albedo", albedo, 4 * 3 * 3 - 1),
+           RESTIR_BUFFER_TOO_SMALL, ctx, "35 floats");
+    restir_render_stats stats = {};
+    stats.struct_size = sizeof stats + 8;
+    expect("stats from a newer header", restir_render_result_stats(ctx, result, &stats),
+           RESTIR_UNSUPPORTED, ctx, "newer");
+    restir_render_result_free(result);
+    restir_render_result_free(nullptr);
     expect("NULL context",
            restir_render_to_buffer(nullptr, scene, &settings, rgba.data(), rgba.size(), nullptr,
                                    nullptr),

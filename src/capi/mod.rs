@@ -5,7 +5,14 @@
 //! - `restir_context`: holds the last error message of the calls made with it.
 //! - `restir_scene`: a scene made ready to render (loaded from a glTF file or buffer, or
 //!   built from arrays); see `scene`.
-//! - `restir_render_settings`: size, budget, seed, integrator; see `render`.
+//! - `restir_render_settings`: size, budget, seed, integrator, AOVs; see `render`, and for
+//!   the ReSTIR options `restir_di_settings` and `restir_gi_settings` in `restir`.
+//! - `restir_render_result`: a finished render's layers and counters; see `result`.
+//!
+//! Versioning: every struct the caller passes only grows by appending fields, and says which
+//! version it is by its size ([`Versioned`]): a struct of an older version is read over the
+//! defaults of the fields appended since; one larger than this library's is
+//! `RESTIR_UNSUPPORTED` (a header newer than the library).
 //!
 //! Every function that can fail returns a `restir_result` and, when given a context, stores a
 //! one-line message there (`restir_context_last_error`). A panic inside the library is caught
@@ -14,6 +21,8 @@
 #![allow(non_camel_case_types)]
 
 pub mod render;
+pub mod restir_settings;
+pub mod result;
 pub mod scene;
 
 use std::ffi::{c_char, c_int, CStr, CString};
@@ -25,12 +34,22 @@ use crate::integrators::RenderPool;
 
 pub use render::{
     restir_integrator, restir_light_sampler, restir_progress_fn, restir_render_settings,
-    restir_render_settings_default, restir_render_to_buffer, restir_render_to_exr, restir_sampler,
+    restir_render_settings_default, restir_render_settings_init, restir_render_to_buffer,
+    restir_render_to_exr, restir_sampler,
+};
+pub use restir_settings::{
+    restir_bias_correction, restir_di_settings, restir_di_settings_init, restir_gi_settings,
+    restir_gi_settings_init,
+};
+pub use result::{
+    restir_render, restir_render_result, restir_render_result_copy_layer,
+    restir_render_result_free, restir_render_result_layer, restir_render_result_layer_count,
+    restir_render_result_stats, restir_render_result_write_exr, restir_render_stats,
 };
 pub use scene::{
-    restir_camera, restir_light_kind, restir_material, restir_punctual_light, restir_scene,
-    restir_scene_desc, restir_scene_free, restir_scene_from_arrays, restir_scene_load_file,
-    restir_scene_load_memory,
+    restir_alpha_mode, restir_camera, restir_light_kind, restir_material, restir_material_init,
+    restir_punctual_light, restir_scene, restir_scene_desc, restir_scene_free,
+    restir_scene_from_arrays, restir_scene_load_file, restir_scene_load_memory,
 };
 
 /// The result of every fallible C API call. The values are stable across versions: new codes
@@ -111,12 +130,16 @@ pub enum CapiError {
     #[error("{0}")]
     InvalidArgument(String),
     /// The output buffer is too small.
-    #[error("the buffer holds {got} floats, the image needs {needed} (width x height x 4)")]
+    #[error(
+        "the buffer holds {got} floats, the image needs {needed} (width x height x {per_pixel})"
+    )]
     BufferTooSmall {
         /// Floats needed.
         needed: usize,
         /// Floats given.
         got: usize,
+        /// Floats per pixel.
+        per_pixel: usize,
     },
     /// Reading or writing a file failed.
     #[error("{0}")]
@@ -281,6 +304,116 @@ fn boundary(
 /// queries): runs `body`, returning `fallback` if it panics.
 fn boundary_infallible<T>(fallback: T, body: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
+}
+
+/// A C struct that only ever grows by appending fields: each size it has had is a version, and
+/// a caller's struct of an older version is read over the defaults of the fields appended since.
+pub(crate) trait Versioned: Copy {
+    /// The struct's C name, for messages.
+    const NAME: &'static str;
+    /// The size in bytes of every version, oldest first; the last is `size_of::<Self>()`.
+    const SIZES: &'static [usize];
+    /// Every field's default (for the fields an older caller's struct ends before).
+    fn defaults() -> Self;
+}
+
+/// Checks that `size`, the value of `what`, is the size of a version of `T`: a larger one is
+/// `Unsupported` (the caller's header is newer than this library), any other an invalid
+/// argument.
+fn check_version<T: Versioned>(size: usize, what: &str) -> Result<(), CapiError> {
+    let ours = std::mem::size_of::<T>();
+    debug_assert_eq!(T::SIZES.last(), Some(&ours));
+    if T::SIZES.contains(&size) {
+        Ok(())
+    } else if size > ours {
+        Err(CapiError::Unsupported(format!(
+            "{what} {size} is larger than this library's sizeof({}) = {ours}: the header is \
+             newer than the library",
+            T::NAME
+        )))
+    } else {
+        Err(CapiError::InvalidArgument(format!(
+            "{what} {size} is not the size of any version of {} (one of {:?}); set it to \
+             sizeof({})",
+            T::NAME,
+            T::SIZES,
+            T::NAME
+        )))
+    }
+}
+
+/// Reads a caller's `T` of `size` bytes (a version size, checked): its bytes over the defaults.
+///
+/// # Safety
+/// `p` must be non-null and point to `size` readable bytes holding a `T` of that version.
+unsafe fn read_versioned<T: Versioned>(
+    p: *const T,
+    size: usize,
+    what: &str,
+) -> Result<T, CapiError> {
+    check_version::<T>(size, what)?;
+    let mut value = T::defaults();
+    // SAFETY: `size` bytes are readable at `p` by the caller's contract, `value` has at least
+    // `size` writable bytes (checked: `size` is at most `size_of::<T>()`), the two do not
+    // overlap, and every field within a version's size takes any bit pattern a C caller's
+    // struct of that version holds (integers, floats and raw pointers).
+    unsafe {
+        std::ptr::copy_nonoverlapping(p.cast::<u8>(), (&mut value as *mut T).cast::<u8>(), size)
+    };
+    Ok(value)
+}
+
+/// Reads a caller's `T` whose first field is its `struct_size` (a `u32`).
+///
+/// # Safety
+/// `p` must be non-null and point to at least `struct_size` readable bytes of a `T`.
+unsafe fn read_sized<T: Versioned>(p: *const T) -> Result<T, CapiError> {
+    // SAFETY: non-null; the first field is always readable by the caller's contract.
+    let size = unsafe { p.cast::<u32>().read_unaligned() } as usize;
+    // SAFETY: `size` bytes are readable by the caller's contract.
+    unsafe { read_versioned(p, size, &format!("{}.struct_size", T::NAME)) }
+}
+
+/// Writes the first `size` bytes of `value` (a version of `T`, checked) to the caller's `p`,
+/// and `size` into its leading `u32` `struct_size` field.
+///
+/// # Safety
+/// `p` must be non-null and point to `size` writable bytes.
+unsafe fn write_sized<T: Versioned>(
+    p: *mut T,
+    size: usize,
+    value: T,
+    what: &str,
+) -> Result<(), CapiError> {
+    check_version::<T>(size, what)?;
+    let size_field = u32::try_from(size).expect("a version size fits in u32");
+    // SAFETY: `size` (at most `size_of::<T>()`) bytes of `value` are readable, `size` bytes at
+    // `p` writable by the caller's contract, and they do not overlap; the leading `u32` lies
+    // within every version.
+    unsafe {
+        std::ptr::copy_nonoverlapping((&value as *const T).cast::<u8>(), p.cast::<u8>(), size);
+        p.cast::<u32>().write_unaligned(size_field);
+    }
+    Ok(())
+}
+
+/// The body of the `_init` functions: fills the first `size` bytes of the caller's `*p` with
+/// the defaults and sets its `struct_size`; returns the code (there is no context for a
+/// message).
+///
+/// # Safety
+/// `p` must be NULL or point to `size` writable bytes.
+unsafe fn init_struct<T: Versioned>(p: *mut T, size: usize) -> restir_result {
+    if p.is_null() {
+        return restir_result::RESTIR_NULL_ARGUMENT;
+    }
+    boundary_infallible(restir_result::RESTIR_PANIC, || {
+        // SAFETY: non-null, `size` writable bytes by the caller's contract.
+        match unsafe { write_sized(p, size, T::defaults(), "struct_size") } {
+            Ok(()) => restir_result::RESTIR_OK,
+            Err(e) => e.code(),
+        }
+    })
 }
 
 /// A nul-terminated C string argument as UTF-8.

@@ -7,10 +7,15 @@
 
 use std::ffi::{c_char, c_float, c_int, c_void};
 
+use super::restir_settings::{di_settings, gi_settings, restir_di_settings, restir_gi_settings};
 use super::scene::restir_scene;
-use super::{boundary, c_str_arg, restir_context, restir_result, BusyGuard, CapiError};
-use crate::film::{self, Image};
-use crate::integrators::{self, Budget, IntegratorSettings, PathSettings, RenderSettings};
+use super::{
+    boundary, c_str_arg, read_sized, restir_context, restir_result, BusyGuard, CapiError, Versioned,
+};
+use crate::film::{self, AovSet, Image};
+use crate::integrators::{
+    self, Budget, IntegratorSettings, PathSettings, RenderError, RenderOutput, RenderSettings,
+};
 use crate::lights::LightSamplerKind;
 use crate::sampling::sampler::SamplerKind;
 use crate::scene::select_camera;
@@ -65,7 +70,9 @@ pub enum restir_sampler {
 
 /// Progress callback: called after every iteration with the fraction of the budget spent, in
 /// [0, 1], on the thread that called the render function. Return non-zero to cancel the render
-/// (the call then returns RESTIR_CANCELLED and writes nothing). It must not throw or unwind.
+/// (`restir_render_to_buffer` and `restir_render_to_exr` then return RESTIR_CANCELLED and write
+/// nothing; `restir_render` succeeds with the iterations done and says `cancelled` in its
+/// statistics). It must not throw or unwind.
 pub type restir_progress_fn =
     Option<unsafe extern "C" fn(user: *mut c_void, fraction: c_float) -> c_int>;
 
@@ -104,12 +111,45 @@ pub struct restir_render_settings {
     /// A `restir_sampler` value. Default RESTIR_SAMPLER_SOBOL. (Appended in version 2: a
     /// caller whose `struct_size` ends before it gets the default.)
     pub sampler: u32,
+    /// ReSTIR DI options (see `restir_di_settings`), for RESTIR_INTEGRATOR_RESTIR_DI and
+    /// RESTIR_INTEGRATOR_RESTIR; NULL for the defaults. Must be NULL for the path tracer. Only
+    /// read during the render call. Default NULL. (Appended in version 3, as are the fields
+    /// after it: a caller whose `struct_size` ends before them gets their defaults.)
+    pub restir_di: *const restir_di_settings,
+    /// ReSTIR GI options (see `restir_gi_settings`), for RESTIR_INTEGRATOR_RESTIR; NULL for the
+    /// defaults. Must be NULL for the other integrators. Only read during the render call.
+    /// Default NULL.
+    pub restir_gi: *const restir_gi_settings,
+    /// AOV layers to record beside the colour: a comma list of the command line's `--aov`
+    /// names (albedo, normal, depth, direct, indirect; m, w, light with a ReSTIR integrator;
+    /// gi.m, gi.w with RESTIR_INTEGRATOR_RESTIR), or NULL or "" for none. `restir_render_to_exr`
+    /// and `restir_render_result_write_exr` write them into the file, `restir_render` makes them
+    /// readable with `restir_render_result_copy_layer`; `restir_render_to_buffer` (colour only)
+    /// rejects them. Only read during the render call. Default NULL.
+    pub aovs: *const c_char,
 }
 
 /// `struct_size` of the first version of `restir_render_settings`, which ends after `camera`.
 const SETTINGS_V1_SIZE: usize = std::mem::offset_of!(restir_render_settings, sampler);
+/// `struct_size` of the second version, which ends after `sampler` (and its padding).
+const SETTINGS_V2_SIZE: usize = std::mem::offset_of!(restir_render_settings, restir_di);
 
-impl restir_render_settings {
+// Version 3 begins where a C compiler ends version 2: after `sampler`, padded to the struct's
+// alignment (a platform where this fails would need an explicit padding field).
+const _: () = assert!(
+    SETTINGS_V2_SIZE
+        == (std::mem::offset_of!(restir_render_settings, sampler) + 4)
+            .next_multiple_of(std::mem::align_of::<restir_render_settings>())
+);
+
+impl Versioned for restir_render_settings {
+    const NAME: &'static str = "restir_render_settings";
+    const SIZES: &'static [usize] = &[
+        SETTINGS_V1_SIZE,
+        SETTINGS_V2_SIZE,
+        std::mem::size_of::<restir_render_settings>(),
+    ];
+
     /// The defaults: the command line's, from the same `Default` impls.
     fn defaults() -> restir_render_settings {
         let path = PathSettings::default();
@@ -126,6 +166,9 @@ impl restir_render_settings {
             light_sampler: light_sampler_code(path.light_sampler) as u32,
             camera: std::ptr::null(),
             sampler: sampler_code(SamplerKind::default()) as u32,
+            restir_di: std::ptr::null(),
+            restir_gi: std::ptr::null(),
+            aovs: std::ptr::null(),
         }
     }
 }
@@ -145,74 +188,50 @@ fn light_sampler_code(kind: LightSamplerKind) -> restir_light_sampler {
     }
 }
 
-/// Fills `*settings` with the defaults (those of the `restir render` command line) and sets
-/// `struct_size`. Writes exactly `sizeof(restir_render_settings)` bytes of this version: a
-/// later version that grows the struct adds a new function rather than changing this one.
+/// Fills `*settings` with the defaults of version 2 of the struct (those of the
+/// `restir render` command line) and sets `struct_size` to that version's size: it writes the
+/// fields up to `sampler` and nothing after them, as it always has, so a program built against
+/// an older header stays safe. New code calls `restir_render_settings_init(&s, sizeof s)`,
+/// which also fills the fields appended since (a struct filled here renders with their
+/// defaults, whatever they hold).
 ///
 /// Errors: RESTIR_NULL_ARGUMENT. Thread safety: may be called from any thread.
 ///
 /// # Safety
-/// `settings` must be NULL or point to writable storage for one `restir_render_settings`.
+/// `settings` must be NULL or point to writable storage for a version-2
+/// `restir_render_settings` (the fields up to `sampler`).
 #[no_mangle]
 pub unsafe extern "C" fn restir_render_settings_default(
     settings: *mut restir_render_settings,
 ) -> restir_result {
-    if settings.is_null() {
-        return restir_result::RESTIR_NULL_ARGUMENT;
-    }
-    super::boundary_infallible(restir_result::RESTIR_PANIC, || {
-        let d = restir_render_settings::defaults();
-        // SAFETY: non-null and writable by the caller's contract; unaligned writes are fine.
-        unsafe { settings.write_unaligned(d) };
-        restir_result::RESTIR_OK
-    })
+    // SAFETY: NULL or the version-2 size writable by the caller's contract.
+    unsafe { super::init_struct(settings, SETTINGS_V2_SIZE) }
 }
 
-/// Reads the caller's settings after checking `struct_size`.
+/// Fills the first `struct_size` bytes of `*settings` with the defaults (those of the
+/// `restir render` command line) and sets `struct_size`. Pass `sizeof(restir_render_settings)`.
+///
+/// Errors: RESTIR_NULL_ARGUMENT; RESTIR_INVALID_ARGUMENT when `struct_size` is not the size of a
+/// version of the struct, RESTIR_UNSUPPORTED when it is larger than this library's (a header
+/// newer than the library); nothing is written then. Thread safety: may be called from any
+/// thread.
 ///
 /// # Safety
-/// `settings` must be non-null and point to at least `struct_size` readable bytes.
-unsafe fn read_settings(
-    settings: *const restir_render_settings,
-) -> Result<restir_render_settings, CapiError> {
-    // SAFETY: non-null; the first field is always readable by the caller's contract.
-    let struct_size = unsafe { settings.cast::<u32>().read_unaligned() } as usize;
-    let ours = std::mem::size_of::<restir_render_settings>();
-    if struct_size == SETTINGS_V1_SIZE {
-        // A version-1 caller: its fields, and the defaults of the fields appended since.
-        let mut s = restir_render_settings::defaults();
-        // SAFETY: the caller's `struct_size` bytes are readable, `s` has more than that many
-        // writable bytes, and the two do not overlap; every field of version 1 lies within
-        // them and takes any bit pattern the caller's struct holds.
-        unsafe {
-            std::ptr::copy_nonoverlapping(
-                settings.cast::<u8>(),
-                (&mut s as *mut restir_render_settings).cast::<u8>(),
-                struct_size,
-            )
-        };
-        return Ok(s);
-    }
-    if struct_size < ours {
-        return Err(CapiError::InvalidArgument(format!(
-            "restir_render_settings.struct_size {struct_size} is smaller than {ours}; fill the \
-             struct with restir_render_settings_default"
-        )));
-    }
-    if struct_size > ours {
-        return Err(CapiError::Unsupported(format!(
-            "restir_render_settings.struct_size {struct_size} is larger than this library's \
-             {ours}: the header is newer than the library"
-        )));
-    }
-    // SAFETY: `struct_size` bytes (the whole struct) are readable.
-    Ok(unsafe { settings.read_unaligned() })
+/// `settings` must be NULL or point to `struct_size` writable bytes.
+#[no_mangle]
+pub unsafe extern "C" fn restir_render_settings_init(
+    settings: *mut restir_render_settings,
+    struct_size: usize,
+) -> restir_result {
+    // SAFETY: NULL or `struct_size` writable bytes by the caller's contract.
+    unsafe { super::init_struct(settings, struct_size) }
 }
 
 /// Maps the C settings onto `RenderSettings` for `scene`, as the command line does.
 ///
 /// # Safety
-/// `s.camera` must be NULL or a nul-terminated string.
+/// `s.camera` and `s.aovs` must be NULL or nul-terminated strings, `s.restir_di` and
+/// `s.restir_gi` NULL or readable structs of their `struct_size`.
 pub(super) unsafe fn render_settings(
     s: &restir_render_settings,
     scene: &restir_scene,
@@ -270,6 +289,33 @@ pub(super) unsafe fn render_settings(
             )))
         }
     };
+    let di_options = if s.restir_di.is_null() {
+        None
+    } else {
+        // SAFETY: non-null and readable by the caller's contract.
+        Some(unsafe { read_sized(s.restir_di) }?)
+    };
+    let gi_options = if s.restir_gi.is_null() {
+        None
+    } else {
+        // SAFETY: non-null and readable by the caller's contract.
+        Some(unsafe { read_sized(s.restir_gi) }?)
+    };
+    let path = s.integrator == restir_integrator::RESTIR_INTEGRATOR_PATH as u32;
+    if path && di_options.is_some() {
+        return Err(CapiError::InvalidArgument(
+            "settings.restir_di is set, but ReSTIR DI options need RESTIR_INTEGRATOR_RESTIR_DI \
+             or RESTIR_INTEGRATOR_RESTIR (set it to NULL for the path tracer)"
+                .to_string(),
+        ));
+    }
+    if gi_options.is_some() && s.integrator != restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32 {
+        return Err(CapiError::InvalidArgument(
+            "settings.restir_gi is set, but ReSTIR GI options need RESTIR_INTEGRATOR_RESTIR \
+             (set it to NULL for the other integrators)"
+                .to_string(),
+        ));
+    }
     let integrator = match s.integrator {
         v if v == restir_integrator::RESTIR_INTEGRATOR_PATH as u32 => {
             IntegratorSettings::Path(PathSettings {
@@ -286,23 +332,13 @@ pub(super) unsafe fn render_settings(
                     s.max_depth
                 )));
             }
-            let r = integrators::RestirDiSettings::default().with_light_sampler(light_sampler);
-            r.validate()
-                .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
-            IntegratorSettings::RestirDi(r)
+            IntegratorSettings::RestirDi(di_settings(di_options.as_ref(), light_sampler)?)
         }
         v if v == restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32 => {
-            let di = integrators::RestirDiSettings::default().with_light_sampler(light_sampler);
-            let gi = integrators::RestirGiSettings {
-                max_depth: s.max_depth,
-                light_sampler,
-                ..integrators::RestirGiSettings::default()
-            };
-            di.validate()
-                .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
-            gi.validate()
-                .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
-            IntegratorSettings::Restir(integrators::RestirSettings { di, gi })
+            IntegratorSettings::Restir(integrators::RestirSettings {
+                di: di_settings(di_options.as_ref(), light_sampler)?,
+                gi: gi_settings(gi_options.as_ref(), s.max_depth, light_sampler)?,
+            })
         }
         v => {
             return Err(CapiError::InvalidArgument(format!(
@@ -322,6 +358,14 @@ pub(super) unsafe fn render_settings(
     let world_scene = &scene.world.scene;
     let camera = select_camera(&world_scene.cameras, wanted, &world_scene.bounds())
         .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
+    let aovs: AovSet = if s.aovs.is_null() {
+        AovSet::EMPTY
+    } else {
+        // SAFETY: non-null and nul-terminated by the caller's contract.
+        unsafe { c_str_arg(s.aovs, "settings.aovs") }?
+            .parse()
+            .map_err(|e| CapiError::InvalidArgument(format!("settings.aovs: {e}")))?
+    };
     Ok(RenderSettings {
         width: s.width,
         height: s.height,
@@ -329,33 +373,34 @@ pub(super) unsafe fn render_settings(
         seed: s.seed,
         threads,
         camera,
-        aovs: Default::default(),
+        aovs,
         integrator,
         sampler,
     })
 }
 
-/// Renders `scene`; marks the context and the scene busy for the duration.
+/// Renders `scene` as `settings` say, cancelled or not; marks the context and the scene busy
+/// for the duration. `check_output` sees the settings before the render starts.
 ///
 /// # Safety
-/// `scene` and `settings` must be NULL or live/readable; `progress` must be NULL or a callback
-/// safe to call with `user`.
-unsafe fn render_image(
+/// `scene` and `settings` must be NULL or live/readable (with the pointers the settings hold);
+/// `progress` must be NULL or a callback safe to call with `user`.
+pub(super) unsafe fn render_output(
     ctx: &restir_context,
     scene: *const restir_scene,
     settings: *const restir_render_settings,
     progress: restir_progress_fn,
     user: *mut c_void,
     check_output: impl FnOnce(&RenderSettings) -> Result<(), CapiError>,
-) -> Result<Image, CapiError> {
+) -> Result<(RenderOutput, AovSet), CapiError> {
     // SAFETY: NULL or live by the caller's contract; scenes are only used through `&`.
     let scene = unsafe { scene.as_ref() }.ok_or(CapiError::NullArgument("scene"))?;
     if settings.is_null() {
         return Err(CapiError::NullArgument("settings"));
     }
     // SAFETY: non-null, readable by the caller's contract.
-    let s = unsafe { read_settings(settings) }?;
-    // SAFETY: `s.camera` is NULL or nul-terminated by the caller's contract.
+    let s: restir_render_settings = unsafe { read_sized(settings) }?;
+    // SAFETY: the settings' pointers are NULL or valid by the caller's contract.
     let rs = unsafe { render_settings(&s, scene) }?;
     check_output(&rs)?;
     let _ctx_busy = ctx.begin_render()?;
@@ -369,7 +414,31 @@ unsafe fn render_image(
             })
         })
         .and_then(|r| r)
-        .map_err(|e| CapiError::Render(e.to_string()))?;
+        .map_err(|e| match e {
+            // Settings the renderer rejects before it starts (e.g. AOVs the integrator cannot
+            // record) are the caller's arguments.
+            RenderError::Aovs(_) | RenderError::Restir(_) | RenderError::Budget(_) => {
+                CapiError::InvalidArgument(format!("settings: {e}"))
+            }
+            RenderError::Film(_) | RenderError::Threads { .. } => CapiError::Render(e.to_string()),
+        })?;
+    Ok((out, rs.aovs))
+}
+
+/// Renders `scene`, failing with `Cancelled` when the progress callback stopped it.
+///
+/// # Safety
+/// As [`render_output`].
+unsafe fn render_image(
+    ctx: &restir_context,
+    scene: *const restir_scene,
+    settings: *const restir_render_settings,
+    progress: restir_progress_fn,
+    user: *mut c_void,
+    check_output: impl FnOnce(&RenderSettings) -> Result<(), CapiError>,
+) -> Result<Image, CapiError> {
+    // SAFETY: as the caller's contract.
+    let (out, _) = unsafe { render_output(ctx, scene, settings, progress, user, check_output) }?;
     if out.stats.cancelled {
         return Err(CapiError::Cancelled {
             iterations: out.stats.iterations,
@@ -414,6 +483,14 @@ pub unsafe extern "C" fn restir_render_to_buffer(
             if rgba.is_null() {
                 return Err(CapiError::NullArgument("rgba"));
             }
+            if !rs.aovs.is_empty() {
+                return Err(CapiError::InvalidArgument(format!(
+                    "settings.aovs asks for {}, but restir_render_to_buffer writes the colour \
+                     only: read AOV layers with restir_render and \
+                     restir_render_result_copy_layer",
+                    rs.aovs
+                )));
+            }
             needed = (rs.width as usize)
                 .checked_mul(rs.height as usize)
                 .and_then(|n| n.checked_mul(4))
@@ -422,6 +499,7 @@ pub unsafe extern "C" fn restir_render_to_buffer(
                 return Err(CapiError::BufferTooSmall {
                     needed,
                     got: rgba_len,
+                    per_pixel: 4,
                 });
             }
             if (rgba as usize) % std::mem::align_of::<f32>() != 0 {
@@ -445,9 +523,9 @@ pub unsafe extern "C" fn restir_render_to_buffer(
     })
 }
 
-/// Renders `scene` and writes an OpenEXR file at `path` (32-bit float R, G, B, lossless),
-/// the same file the `restir render` command line writes for the same settings. The file is
-/// written only on success.
+/// Renders `scene` and writes an OpenEXR file at `path` (32-bit float R, G, B and the AOV
+/// layers `settings.aovs` asks for, lossless), the same file the `restir render` command line
+/// writes for the same settings (`--aov` for `aovs`). The file is written only on success.
 ///
 /// Errors: as `restir_render_to_buffer` (without RESTIR_BUFFER_TOO_SMALL), plus
 /// RESTIR_IO_ERROR when the file cannot be written. Ownership: `path` is only read during the

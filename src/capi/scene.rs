@@ -7,9 +7,12 @@ use std::sync::atomic::AtomicBool;
 
 use glam::{Affine3A, Mat4, Vec3, Vec4};
 
-use super::{boundary, c_str_arg, restir_context, restir_result, slice_arg, CapiError};
+use super::{
+    boundary, c_str_arg, read_sized, read_versioned, restir_context, restir_result, slice_arg,
+    CapiError, Versioned,
+};
 use crate::integrators::RenderPool;
-use crate::materials::Material;
+use crate::materials::{AlphaMode, Material};
 use crate::scene::{self, Camera, Instance, LoadError, Mesh, PunctualKind, PunctualLight, Scene};
 use crate::world::World;
 
@@ -191,8 +194,24 @@ pub unsafe extern "C" fn restir_scene_triangle_count(scene: *const restir_scene)
     }
 }
 
+/// How a material's base colour alpha shapes its surface (the `alpha_mode` field of
+/// `restir_material`; glTF's `alphaMode`). Stable values.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[allow(clippy::enum_variant_names)]
+pub enum restir_alpha_mode {
+    /// The surface is solid everywhere; alpha is ignored.
+    RESTIR_ALPHA_OPAQUE = 0,
+    /// The surface exists where alpha >= `alpha_cutoff` and is cut away elsewhere.
+    RESTIR_ALPHA_MASK = 1,
+    /// Stochastic transparency: a ray meets the surface with probability alpha.
+    RESTIR_ALPHA_BLEND = 2,
+}
+
 /// A glTF metallic-roughness material for `restir_scene_from_arrays`. Fields not listed
-/// (textures, KHR_materials_specular) take glTF's defaults.
+/// (textures, KHR_materials_specular) take glTF's defaults. An array of them has the stride
+/// `restir_scene_desc.material_struct_size`: the struct only grows by appending fields, and a
+/// caller whose materials end before a field gets its default.
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct restir_material {
@@ -206,6 +225,79 @@ pub struct restir_material {
     pub emissive: [f32; 3],
     /// Non-zero: back faces shade and emit like front faces.
     pub double_sided: u32,
+    /// A `restir_alpha_mode` value; the alpha is `base_color[3]`. Default RESTIR_ALPHA_OPAQUE.
+    /// (Appended in version 2, as is `alpha_cutoff`.)
+    pub alpha_mode: u32,
+    /// RESTIR_ALPHA_MASK: the smallest alpha that is solid, finite and >= 0 (above 1 cuts the
+    /// whole surface away, which the scene reports as a warning); unused by the other modes.
+    /// Default 0.5 (glTF's).
+    pub alpha_cutoff: f32,
+}
+
+/// The size of the first version of `restir_material`, which ends after `double_sided`.
+const MATERIAL_V1_SIZE: usize = std::mem::offset_of!(restir_material, alpha_mode);
+
+impl Versioned for restir_material {
+    const NAME: &'static str = "restir_material";
+    const SIZES: &'static [usize] = &[MATERIAL_V1_SIZE, std::mem::size_of::<restir_material>()];
+
+    /// glTF's defaults (those a glTF file's material without the field gets).
+    fn defaults() -> Self {
+        let d = Material::default();
+        restir_material {
+            base_color: d.base_color.into(),
+            metallic: d.metallic,
+            roughness: d.roughness,
+            emissive: d.emissive.into(),
+            double_sided: d.double_sided.into(),
+            alpha_mode: alpha_mode_code(d.alpha_mode) as u32,
+            alpha_cutoff: AlphaMode::DEFAULT_CUTOFF,
+        }
+    }
+}
+
+fn alpha_mode_code(mode: AlphaMode) -> restir_alpha_mode {
+    match mode {
+        AlphaMode::Opaque => restir_alpha_mode::RESTIR_ALPHA_OPAQUE,
+        AlphaMode::Mask { .. } => restir_alpha_mode::RESTIR_ALPHA_MASK,
+        AlphaMode::Blend => restir_alpha_mode::RESTIR_ALPHA_BLEND,
+    }
+}
+
+/// Fills the first `struct_size` bytes of `*material` with glTF's default material (white,
+/// metallic 1, roughness 1, no emission, single-sided, opaque, cutoff 0.5). Pass
+/// `sizeof(restir_material)`.
+///
+/// Errors: RESTIR_NULL_ARGUMENT; RESTIR_INVALID_ARGUMENT when `struct_size` is not the size of
+/// a version of the struct, RESTIR_UNSUPPORTED when it is larger than this library's; nothing
+/// is written then. Thread safety: may be called from any thread.
+///
+/// # Safety
+/// `material` must be NULL or point to `struct_size` writable bytes.
+#[no_mangle]
+pub unsafe extern "C" fn restir_material_init(
+    material: *mut restir_material,
+    struct_size: usize,
+) -> restir_result {
+    if material.is_null() {
+        return restir_result::RESTIR_NULL_ARGUMENT;
+    }
+    super::boundary_infallible(restir_result::RESTIR_PANIC, || {
+        if let Err(e) = super::check_version::<restir_material>(struct_size, "struct_size") {
+            return e.code();
+        }
+        let d = restir_material::defaults();
+        // SAFETY: `struct_size` (a version size, at most the struct's) bytes are writable at
+        // `material` by the caller's contract, readable in `d`, and do not overlap.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                (&d as *const restir_material).cast::<u8>(),
+                material.cast::<u8>(),
+                struct_size,
+            )
+        };
+        restir_result::RESTIR_OK
+    })
 }
 
 /// Kinds of `restir_punctual_light` (the `kind` field). Stable values.
@@ -259,7 +351,9 @@ pub struct restir_camera {
 }
 
 /// A scene as arrays, for `restir_scene_from_arrays`. One triangle mesh placed once (object
-/// space = world space). Set `struct_size = sizeof(restir_scene_desc)`.
+/// space = world space). Set `struct_size = sizeof(restir_scene_desc)` and
+/// `material_struct_size = sizeof(restir_material)`. The struct only grows by appending
+/// fields; `struct_size` says which version the caller has.
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct restir_scene_desc {
@@ -286,6 +380,36 @@ pub struct restir_scene_desc {
     /// The camera, or NULL for one that frames the geometry (as the CLI does for a scene
     /// without cameras).
     pub camera: *const restir_camera,
+    /// The stride of `materials` in bytes: `sizeof(restir_material)` (or the size of an older
+    /// version of it). 0 is an error, not a default. (Appended in version 2: a caller whose
+    /// `struct_size` ends before it has materials of the first version, without alpha.)
+    pub material_struct_size: u32,
+}
+
+/// The size of the first version of `restir_scene_desc`, which ends after `camera`.
+const DESC_V1_SIZE: usize = std::mem::offset_of!(restir_scene_desc, material_struct_size);
+
+impl Versioned for restir_scene_desc {
+    const NAME: &'static str = "restir_scene_desc";
+    const SIZES: &'static [usize] = &[DESC_V1_SIZE, std::mem::size_of::<restir_scene_desc>()];
+
+    /// No arrays; materials of the first version for a caller of the first version.
+    fn defaults() -> Self {
+        restir_scene_desc {
+            struct_size: std::mem::size_of::<restir_scene_desc>() as u32,
+            positions: std::ptr::null(),
+            vertex_count: 0,
+            indices: std::ptr::null(),
+            triangle_count: 0,
+            material_indices: std::ptr::null(),
+            materials: std::ptr::null(),
+            material_count: 0,
+            lights: std::ptr::null(),
+            light_count: 0,
+            camera: std::ptr::null(),
+            material_struct_size: MATERIAL_V1_SIZE as u32,
+        }
+    }
 }
 
 fn finite3(v: [f32; 3], what: &str) -> Result<Vec3, CapiError> {
@@ -309,12 +433,38 @@ fn in_range(values: &[f32], lo: f32, hi: f32, what: &str) -> Result<(), CapiErro
     }
 }
 
-fn material_from(m: &restir_material, i: usize) -> Result<Material, CapiError> {
+/// The material of `m`; a warning for a cutoff that cuts everything away goes to `warnings`.
+fn material_from(
+    m: &restir_material,
+    i: usize,
+    warnings: &mut Vec<String>,
+) -> Result<Material, CapiError> {
     let what = |f: &str| format!("materials[{i}].{f}");
     in_range(&m.base_color, 0.0, 1.0, &what("base_color"))?;
     in_range(&[m.metallic], 0.0, 1.0, &what("metallic"))?;
     in_range(&[m.roughness], 0.0, 1.0, &what("roughness"))?;
     in_range(&m.emissive, 0.0, f32::MAX, &what("emissive"))?;
+    let alpha_mode = match m.alpha_mode {
+        v if v == restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32 => AlphaMode::Opaque,
+        v if v == restir_alpha_mode::RESTIR_ALPHA_BLEND as u32 => AlphaMode::Blend,
+        v if v == restir_alpha_mode::RESTIR_ALPHA_MASK as u32 => {
+            let cutoff = m.alpha_cutoff;
+            in_range(&[cutoff], 0.0, f32::MAX, &what("alpha_cutoff"))?;
+            if cutoff > 1.0 {
+                warnings.push(format!(
+                    "{} {cutoff} is above 1, so the whole surface is cut away",
+                    what("alpha_cutoff")
+                ));
+            }
+            AlphaMode::Mask { cutoff }
+        }
+        v => {
+            return Err(CapiError::InvalidArgument(format!(
+                "{} {v} is not a restir_alpha_mode (0 opaque, 1 mask, 2 blend)",
+                what("alpha_mode")
+            )))
+        }
+    };
     Ok(Material {
         name: format!("material{i}"),
         base_color: Vec4::from(m.base_color),
@@ -322,6 +472,7 @@ fn material_from(m: &restir_material, i: usize) -> Result<Material, CapiError> {
         roughness: m.roughness,
         emissive: Vec3::from(m.emissive),
         double_sided: m.double_sided != 0,
+        alpha_mode,
         ..Material::default()
     })
 }
@@ -412,30 +563,25 @@ fn camera_from(c: &restir_camera) -> Result<Camera, CapiError> {
     })
 }
 
-/// Reads the caller's description, defaulting nothing: every field of this version is
-/// required, so `struct_size` must cover the whole struct.
+/// Reads the caller's description (of any version; see `restir_scene_desc`) and its arrays.
 ///
 /// # Safety
 /// `desc` must be non-null and point to at least `struct_size` readable bytes of a
 /// `restir_scene_desc` whose pointers obey the field docs.
 unsafe fn scene_from_desc(desc: *const restir_scene_desc) -> Result<Scene, CapiError> {
-    // SAFETY: `desc` is non-null and readable (at least its first field) by the contract.
-    let struct_size = unsafe { desc.cast::<u32>().read_unaligned() } as usize;
-    let ours = std::mem::size_of::<restir_scene_desc>();
-    if struct_size < ours {
-        return Err(CapiError::InvalidArgument(format!(
-            "restir_scene_desc.struct_size {struct_size} is smaller than {ours}; set it to \
-             sizeof(restir_scene_desc)"
-        )));
+    // SAFETY: `desc` is non-null and readable for its `struct_size` by the contract.
+    let d: restir_scene_desc = unsafe { read_sized(desc) }?;
+    let material_size = d.material_struct_size as usize;
+    if material_size == 0 {
+        return Err(CapiError::InvalidArgument(
+            "restir_scene_desc.material_struct_size is 0: set it to sizeof(restir_material)"
+                .to_string(),
+        ));
     }
-    if struct_size > ours {
-        return Err(CapiError::Unsupported(format!(
-            "restir_scene_desc.struct_size {struct_size} is larger than this library's {ours}: \
-             the header is newer than the library"
-        )));
-    }
-    // SAFETY: the whole struct is readable (struct_size == size_of checked above).
-    let d = unsafe { desc.read_unaligned() };
+    super::check_version::<restir_material>(
+        material_size,
+        "restir_scene_desc.material_struct_size",
+    )?;
     let vertex_floats = d
         .vertex_count
         .checked_mul(3)
@@ -463,7 +609,7 @@ unsafe fn scene_from_desc(desc: *const restir_scene_desc) -> Result<Scene, CapiE
     // SAFETY (all four): the pointers hold the documented counts by the caller's contract.
     let positions = unsafe { slice_arg(d.positions, vertex_floats, "positions") }?;
     let indices = unsafe { slice_arg(d.indices, index_count, "indices") }?;
-    let materials = unsafe { slice_arg(d.materials, d.material_count, "materials") }?;
+    let materials = unsafe { material_bytes(d.materials, d.material_count, material_size) }?;
     let lights = unsafe { slice_arg(d.lights, d.light_count, "lights") }?;
     let material_indices = if d.material_indices.is_null() {
         None
@@ -503,10 +649,18 @@ unsafe fn scene_from_desc(desc: *const restir_scene_desc) -> Result<Scene, CapiE
             m.to_vec()
         }
     };
+    let mut warnings = Vec::new();
     let materials = materials
-        .iter()
+        .chunks_exact(material_size)
         .enumerate()
-        .map(|(i, m)| material_from(m, i))
+        .map(|(i, bytes)| {
+            // SAFETY: `bytes` holds one material of the caller's version, `material_size`
+            // bytes (a version size, checked above).
+            let m = unsafe {
+                read_versioned::<restir_material>(bytes.as_ptr().cast(), material_size, "")
+            }?;
+            material_from(&m, i, &mut warnings)
+        })
         .collect::<Result<_, _>>()?;
     let lights = lights
         .iter()
@@ -534,8 +688,33 @@ unsafe fn scene_from_desc(desc: *const restir_scene_desc) -> Result<Scene, CapiE
         materials,
         lights,
         cameras,
+        warnings,
         ..Scene::default()
     })
+}
+
+/// The caller's `count` materials of `size` bytes each as bytes, checking for NULL (allowed
+/// only when `count` is 0), alignment and a byte size that overflows.
+///
+/// # Safety
+/// When `count > 0`, `p` must point to `count * size` readable bytes that stay valid and
+/// unmodified for `'a`.
+unsafe fn material_bytes<'a>(
+    p: *const restir_material,
+    count: usize,
+    size: usize,
+) -> Result<&'a [u8], CapiError> {
+    if count > 0 && (p as usize) % std::mem::align_of::<restir_material>() != 0 {
+        return Err(CapiError::InvalidArgument(format!(
+            "`materials` is not aligned to {} bytes",
+            std::mem::align_of::<restir_material>()
+        )));
+    }
+    let bytes = count.checked_mul(size).ok_or_else(|| {
+        CapiError::InvalidArgument(format!("`materials`: {count} materials overflow"))
+    })?;
+    // SAFETY: `bytes` readable bytes at `p` by the caller's contract.
+    unsafe { slice_arg(p.cast::<u8>(), bytes, "materials") }
 }
 
 /// Builds a scene from arrays (see `restir_scene_desc`), validating every index and value,

@@ -1,5 +1,7 @@
 //! Misuse and behaviour tests of the C ABI, calling the exported functions as C would.
 
+mod options;
+
 use std::ffi::{c_float, c_int, c_void, CStr, CString};
 use std::ptr;
 
@@ -58,6 +60,8 @@ fn material(base: f32, emissive: f32) -> restir_material {
         roughness: 1.0,
         emissive: [emissive; 3],
         double_sided: 1,
+        alpha_mode: restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32,
+        alpha_cutoff: 0.5,
     }
 }
 
@@ -109,6 +113,7 @@ impl Arrays {
             lights: self.lights.as_ptr(),
             light_count: self.lights.len(),
             camera: &self.camera,
+            material_struct_size: std::mem::size_of::<restir_material>() as u32,
         }
     }
 }
@@ -126,15 +131,21 @@ fn build(ctx: &Ctx, desc: &restir_scene_desc) -> Result<SceneHandle, (restir_res
     }
 }
 
-fn small_settings() -> restir_render_settings {
+/// The library's default settings, of this version.
+fn default_settings() -> restir_render_settings {
     let mut s = std::mem::MaybeUninit::<restir_render_settings>::uninit();
+    let size = std::mem::size_of::<restir_render_settings>();
     // SAFETY: writable storage for one settings struct.
     assert_eq!(
-        unsafe { restir_render_settings_default(s.as_mut_ptr()) },
+        unsafe { restir_render_settings_init(s.as_mut_ptr(), size) },
         restir_result::RESTIR_OK
     );
-    // SAFETY: fully written by restir_render_settings_default.
-    let mut s = unsafe { s.assume_init() };
+    // SAFETY: fully written by restir_render_settings_init.
+    unsafe { s.assume_init() }
+}
+
+fn small_settings() -> restir_render_settings {
+    let mut s = default_settings();
     s.width = 8;
     s.height = 6;
     s.spp = 2;
@@ -831,14 +842,7 @@ fn default_settings_are_the_library_defaults() {
     use crate::sampling::sampler::SamplerKind;
     let ctx = Ctx::new();
     let scene = build(&ctx, &Arrays::floor().desc()).expect("a scene");
-    let mut s = std::mem::MaybeUninit::<restir_render_settings>::uninit();
-    // SAFETY: writable storage for one settings struct.
-    assert_eq!(
-        unsafe { restir_render_settings_default(s.as_mut_ptr()) },
-        restir_result::RESTIR_OK
-    );
-    // SAFETY: fully written by restir_render_settings_default.
-    let mut s = unsafe { s.assume_init() };
+    let mut s = default_settings();
     // SAFETY: a live scene handle; `s.camera` is NULL.
     let rs = unsafe { render_settings(&s, &*scene.0) }.expect("default settings are valid");
     assert_eq!(
