@@ -56,6 +56,7 @@ int main() {
     material.double_sided = 1;
     restir_scene_desc desc = {};
     desc.struct_size = sizeof desc;
+    desc.material_struct_size = sizeof material;
     desc.positions = positions;
     desc.vertex_count = 3;
     desc.indices = bad_indices;
@@ -66,6 +67,7 @@ int main() {
            RESTIR_INVALID_ARGUMENT, ctx, "vertex 3");
     const uint32_t indices[] = {0, 2, 1};
     desc.indices = indices;
+    desc.material_struct_size = 0;
     expect("material stride unset", restir_scene_from_arrays(ctx, &desc, &scene),
            RESTIR_INVALID_ARGUMENT, ctx, "material_struct_size is 0");
     desc.material_struct_size = sizeof material;
