@@ -190,10 +190,11 @@ typedef struct restir_gi_settings {
   uint32_t bias_correction;
 } restir_gi_settings;
 
-// Render settings. Fill with `restir_render_settings_default`, then change fields. The struct
-// only grows by appending fields; `struct_size` says which version the caller has.
+// Render settings. Fill with `restir_render_settings_init(&s, sizeof s)`, then change fields.
+// The struct only grows by appending fields; `struct_size` says which version the caller has.
 typedef struct restir_render_settings {
-  // `sizeof(restir_render_settings)`, set by `restir_render_settings_default`.
+  // `sizeof(restir_render_settings)`, set by `restir_render_settings_init` (the size of
+  // version 2 by `restir_render_settings_default`).
   uint32_t struct_size;
   // Image width in pixels, 1 to 16384. Default 640.
   uint32_t width;

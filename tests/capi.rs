@@ -211,8 +211,8 @@ fn render_from_arrays_in_process(out: &Path) {
             restir_scene_from_arrays(ctx, &desc, &mut scene),
             restir_result::RESTIR_OK
         );
-        // The current way to fill the settings (the C++ example and the old-header program use
-        // restir_render_settings_default, of version 2): the same image.
+        // The current way to fill the settings, as the C++ example does (the old-header program
+        // uses restir_render_settings_default, of version 2): the same image.
         let mut settings: restir_render_settings = std::mem::zeroed();
         assert_eq!(
             restir_render_settings_init(&mut settings, std::mem::size_of_val(&settings)),

@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
         return 2;
     }
     restir_render_settings settings;
-    restir_render_settings_default(&settings);
+    restir_render_settings_init(&settings, sizeof settings);
     settings.width = 32;
     settings.height = 24;
     settings.spp = 2;

@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
         return 2;
     }
     restir_render_settings settings;
-    restir_render_settings_default(&settings);
+    restir_render_settings_init(&settings, sizeof settings);
     if (argc == 7) {
         uint32_t seed = 0;
         if (!parse_u32(argv[3], &settings.width) || !parse_u32(argv[4], &settings.height) ||

@@ -76,12 +76,13 @@ pub enum restir_sampler {
 pub type restir_progress_fn =
     Option<unsafe extern "C" fn(user: *mut c_void, fraction: c_float) -> c_int>;
 
-/// Render settings. Fill with `restir_render_settings_default`, then change fields. The struct
-/// only grows by appending fields; `struct_size` says which version the caller has.
+/// Render settings. Fill with `restir_render_settings_init(&s, sizeof s)`, then change fields.
+/// The struct only grows by appending fields; `struct_size` says which version the caller has.
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct restir_render_settings {
-    /// `sizeof(restir_render_settings)`, set by `restir_render_settings_default`.
+    /// `sizeof(restir_render_settings)`, set by `restir_render_settings_init` (the size of
+    /// version 2 by `restir_render_settings_default`).
     pub struct_size: u32,
     /// Image width in pixels, 1 to 16384. Default 640.
     pub width: u32,
