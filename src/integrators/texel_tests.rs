@@ -1,4 +1,4 @@
-//! Textured emitters sampled by texel end to end (docs/restir.md §15): the floor under an
+//! Textured emitters sampled by texel end to end (docs/restir.md §16): the floor under an
 //! emitter whose texture is black except one texel (nearest filtering, so that exactly that
 //! texel's square emits) gets ρ·Le times the view factor of that square, path-traced here and by
 //! ReSTIR DI's candidates in `restir_di/tests.rs`.

@@ -407,13 +407,13 @@ fn punctual_lights_are_delta_points() {
     assert!(lights.sample_li(&scene, 1, aside, Vec2::ZERO).is_none());
     assert!(lights.sample_li(&scene, 0, aside, Vec2::ZERO).is_some());
     assert!(lights.sample_point(3, Vec2::ZERO).is_none());
-    let outside = LightPoint {
+    let beyond = LightPoint {
         light: 3,
         bary: Vec2::ZERO,
         p: Vec3::ZERO,
         n: Vec3::Z,
     };
-    assert_eq!(lights.pdf_area(&outside), 0.0);
+    assert_eq!(lights.pdf_area(&beyond), 0.0);
     // No geometry: the directional light has no power.
     assert_eq!(lights.power(&scene, 2), 0.0);
     let point_power = 4.0 * std::f32::consts::PI * luminance(Vec3::new(1.0, 2.0, 3.0));

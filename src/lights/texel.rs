@@ -1,4 +1,4 @@
-//! Textured emitters sampled by texel (docs/restir.md §15): each emissive triangle whose material
+//! Textured emitters sampled by texel (docs/restir.md §16): each emissive triangle whose material
 //! has an emissive texture is cut, in barycentric space, into `n²` congruent cells; a cell is
 //! chosen from a CDF proportional to the emission integrated over it (with a defensive uniform
 //! part) and a point uniformly inside it, so that `pdf_area(x) = P(cell(x)) · n² / area`.
