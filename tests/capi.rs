@@ -152,6 +152,14 @@ fn render_from_arrays_in_process(out: &Path) {
     ];
     let indices: [u32; 12] = [0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7];
     let material_indices: [u32; 4] = [0, 0, 1, 1];
+    // Materials start from glTF's defaults, as in the C++ example.
+    // SAFETY: a zeroed material is valid plain data, then filled by its init function.
+    let default_material = unsafe {
+        let mut m: restir_material = std::mem::zeroed();
+        let size = std::mem::size_of_val(&m);
+        assert_eq!(restir_material_init(&mut m, size), restir_result::RESTIR_OK);
+        m
+    };
     let materials = [
         restir_material {
             base_color: [0.8, 0.8, 0.8, 1.0],
@@ -159,8 +167,7 @@ fn render_from_arrays_in_process(out: &Path) {
             roughness: 0.9,
             emissive: [0.0; 3],
             double_sided: 0,
-            alpha_mode: restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32,
-            alpha_cutoff: 0.5,
+            ..default_material
         },
         restir_material {
             base_color: [0.0, 0.0, 0.0, 1.0],
@@ -168,8 +175,7 @@ fn render_from_arrays_in_process(out: &Path) {
             roughness: 1.0,
             emissive: [10.0, 9.0, 8.0],
             double_sided: 0,
-            alpha_mode: restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32,
-            alpha_cutoff: 0.5,
+            ..default_material
         },
     ];
     let spot = restir_punctual_light {

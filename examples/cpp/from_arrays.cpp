@@ -53,10 +53,19 @@ int main(int argc, char** argv) {
     };
     const std::vector<uint32_t> indices = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7};
     const std::vector<uint32_t> material_indices = {0, 0, 1, 1};
-    const std::vector<restir_material> materials = {
-        {{0.8f, 0.8f, 0.8f, 1.0f}, 0.0f, 0.9f, {0.0f, 0.0f, 0.0f}, 0, RESTIR_ALPHA_OPAQUE, 0.5f},
-        {{0.0f, 0.0f, 0.0f, 1.0f}, 0.0f, 1.0f, {10.0f, 9.0f, 8.0f}, 0, RESTIR_ALPHA_OPAQUE, 0.5f},
-    };
+    // Materials start from glTF's defaults (opaque, single-sided), then set what differs.
+    restir_material floor, light;
+    restir_material_init(&floor, sizeof floor);
+    restir_material_init(&light, sizeof light);
+    floor.base_color[0] = floor.base_color[1] = floor.base_color[2] = 0.8f;
+    floor.metallic = 0.0f;
+    floor.roughness = 0.9f;
+    light.base_color[0] = light.base_color[1] = light.base_color[2] = 0.0f;
+    light.metallic = 0.0f;
+    light.emissive[0] = 10.0f;
+    light.emissive[1] = 9.0f;
+    light.emissive[2] = 8.0f;
+    const std::vector<restir_material> materials = {floor, light};
     restir_punctual_light spot = {};
     spot.kind = RESTIR_LIGHT_SPOT;
     spot.intensity[0] = 2.0f;

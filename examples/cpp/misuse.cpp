@@ -132,7 +132,7 @@ int main() {
     expect("negative M cap",
            restir_render(ctx, scene, &current, nullptr, nullptr, &result),
            RESTIR_INVALID_ARGUMENT, ctx, "m_cap");
-    di.m_cap = 20.0f;
+    restir_di_settings_init(&di, sizeof di);  // valid options again
     current.aovs = "albedo,bogus";
     expect("unknown AOV", restir_render(ctx, scene, &current, nullptr, nullptr, &result),
            RESTIR_INVALID_ARGUMENT, ctx, "bogus");

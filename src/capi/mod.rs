@@ -6,7 +6,7 @@
 //! - `restir_scene`: a scene made ready to render (loaded from a glTF file or buffer, or
 //!   built from arrays); see `scene`.
 //! - `restir_render_settings`: size, budget, seed, integrator, AOVs; see `render`, and for
-//!   the ReSTIR options `restir_di_settings` and `restir_gi_settings` in `restir`.
+//!   the ReSTIR options `restir_di_settings` and `restir_gi_settings` in `restir_settings`.
 //! - `restir_render_result`: a finished render's layers and counters; see `result`.
 //!
 //! Versioning: every struct the caller passes only grows by appending fields, and says which
@@ -374,8 +374,26 @@ unsafe fn read_sized<T: Versioned>(p: *const T) -> Result<T, CapiError> {
     unsafe { read_versioned(p, size, &format!("{}.struct_size", T::NAME)) }
 }
 
-/// Writes the first `size` bytes of `value` (a version of `T`, checked) to the caller's `p`,
-/// and `size` into its leading `u32` `struct_size` field.
+/// Writes the first `size` bytes of `value` (a version of `T`, checked) to the caller's `p`.
+///
+/// # Safety
+/// `p` must be non-null and point to `size` writable bytes.
+unsafe fn write_versioned<T: Versioned>(
+    p: *mut T,
+    size: usize,
+    value: T,
+    what: &str,
+) -> Result<(), CapiError> {
+    check_version::<T>(size, what)?;
+    // SAFETY: `size` (at most `size_of::<T>()`) bytes of `value` are readable, `size` bytes at
+    // `p` writable by the caller's contract, and they do not overlap.
+    unsafe {
+        std::ptr::copy_nonoverlapping((&value as *const T).cast::<u8>(), p.cast::<u8>(), size)
+    };
+    Ok(())
+}
+
+/// [`write_versioned`], then `size` into the leading `u32` `struct_size` field of `*p`.
 ///
 /// # Safety
 /// `p` must be non-null and point to `size` writable bytes.
@@ -385,15 +403,11 @@ unsafe fn write_sized<T: Versioned>(
     value: T,
     what: &str,
 ) -> Result<(), CapiError> {
-    check_version::<T>(size, what)?;
+    // SAFETY: as the caller's contract.
+    unsafe { write_versioned(p, size, value, what) }?;
     let size_field = u32::try_from(size).expect("a version size fits in u32");
-    // SAFETY: `size` (at most `size_of::<T>()`) bytes of `value` are readable, `size` bytes at
-    // `p` writable by the caller's contract, and they do not overlap; the leading `u32` lies
-    // within every version.
-    unsafe {
-        std::ptr::copy_nonoverlapping((&value as *const T).cast::<u8>(), p.cast::<u8>(), size);
-        p.cast::<u32>().write_unaligned(size_field);
-    }
+    // SAFETY: the leading `u32` lies within every version, writable by the caller's contract.
+    unsafe { p.cast::<u32>().write_unaligned(size_field) };
     Ok(())
 }
 

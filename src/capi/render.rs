@@ -302,23 +302,26 @@ pub(super) unsafe fn render_settings(
         // SAFETY: non-null and readable by the caller's contract.
         Some(unsafe { read_sized(s.restir_gi) }?)
     };
-    let path = s.integrator == restir_integrator::RESTIR_INTEGRATOR_PATH as u32;
-    if path && di_options.is_some() {
-        return Err(CapiError::InvalidArgument(
-            "settings.restir_di is set, but ReSTIR DI options need RESTIR_INTEGRATOR_RESTIR_DI \
-             or RESTIR_INTEGRATOR_RESTIR (set it to NULL for the path tracer)"
-                .to_string(),
-        ));
-    }
-    if gi_options.is_some() && s.integrator != restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32 {
-        return Err(CapiError::InvalidArgument(
+    let gi_needs_restir = || {
+        CapiError::InvalidArgument(
             "settings.restir_gi is set, but ReSTIR GI options need RESTIR_INTEGRATOR_RESTIR \
              (set it to NULL for the other integrators)"
                 .to_string(),
-        ));
-    }
+        )
+    };
     let integrator = match s.integrator {
         v if v == restir_integrator::RESTIR_INTEGRATOR_PATH as u32 => {
+            if di_options.is_some() {
+                return Err(CapiError::InvalidArgument(
+                    "settings.restir_di is set, but ReSTIR DI options need \
+                     RESTIR_INTEGRATOR_RESTIR_DI or RESTIR_INTEGRATOR_RESTIR (set it to NULL for \
+                     the path tracer)"
+                        .to_string(),
+                ));
+            }
+            if gi_options.is_some() {
+                return Err(gi_needs_restir());
+            }
             IntegratorSettings::Path(PathSettings {
                 max_depth: s.max_depth,
                 light_sampler,
@@ -326,6 +329,9 @@ pub(super) unsafe fn render_settings(
             })
         }
         v if v == restir_integrator::RESTIR_INTEGRATOR_RESTIR_DI as u32 => {
+            if gi_options.is_some() {
+                return Err(gi_needs_restir());
+            }
             if s.max_depth != PathSettings::default().max_depth {
                 return Err(CapiError::InvalidArgument(format!(
                     "settings.max_depth {} applies to the path tracer; ReSTIR DI is direct \

@@ -283,20 +283,18 @@ pub unsafe extern "C" fn restir_material_init(
         return restir_result::RESTIR_NULL_ARGUMENT;
     }
     super::boundary_infallible(restir_result::RESTIR_PANIC, || {
-        if let Err(e) = super::check_version::<restir_material>(struct_size, "struct_size") {
-            return e.code();
-        }
-        let d = restir_material::defaults();
-        // SAFETY: `struct_size` (a version size, at most the struct's) bytes are writable at
-        // `material` by the caller's contract, readable in `d`, and do not overlap.
-        unsafe {
-            std::ptr::copy_nonoverlapping(
-                (&d as *const restir_material).cast::<u8>(),
-                material.cast::<u8>(),
+        // SAFETY: non-null, `struct_size` writable bytes by the caller's contract.
+        match unsafe {
+            super::write_versioned(
+                material,
                 struct_size,
+                restir_material::defaults(),
+                "struct_size",
             )
-        };
-        restir_result::RESTIR_OK
+        } {
+            Ok(()) => restir_result::RESTIR_OK,
+            Err(e) => e.code(),
+        }
     })
 }
 

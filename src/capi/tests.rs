@@ -60,8 +60,7 @@ fn material(base: f32, emissive: f32) -> restir_material {
         roughness: 1.0,
         emissive: [emissive; 3],
         double_sided: 1,
-        alpha_mode: restir_alpha_mode::RESTIR_ALPHA_OPAQUE as u32,
-        alpha_cutoff: 0.5,
+        ..restir_material::defaults()
     }
 }
 
