@@ -41,7 +41,8 @@ typedef enum restir_result {
   RESTIR_BUFFER_TOO_SMALL = 3,
   // A file could not be read or written.
   RESTIR_IO_ERROR = 4,
-  // A scene file or buffer is not valid glTF 2.0 (or has invalid data).
+  // A scene file or buffer is not valid glTF 2.0 (or has invalid data), or an environment
+  // map file is not a valid map.
   RESTIR_PARSE_ERROR = 5,
   // The request needs a feature this build does not have.
   RESTIR_UNSUPPORTED = 6,
@@ -97,6 +98,16 @@ typedef enum restir_sampler {
   // Owen-scrambled Sobol' points.
   RESTIR_SAMPLER_SOBOL = 1,
 } restir_sampler;
+
+// How points are drawn on emitters with an emissive texture (the `emitter_sampling` field;
+// the command line's `--emitter-sampling`). Stable values.
+typedef enum restir_emitter_sampling {
+  // By texel: cells of each textured emitter in proportion to the emission they hold, and
+  // its power from the texels it covers.
+  RESTIR_EMITTER_SAMPLING_TEXEL = 0,
+  // Uniformly by area, with the power of the texture's mean (for comparisons).
+  RESTIR_EMITTER_SAMPLING_UNIFORM = 1,
+} restir_emitter_sampling;
 
 // The MIS weights of ReSTIR's reuse (the `bias_correction` fields). Stable values.
 typedef enum restir_bias_correction {
@@ -240,6 +251,27 @@ typedef struct restir_render_settings {
   // readable with `restir_render_result_copy_layer`; `restir_render_to_buffer` (colour only)
   // rejects them. Only read during the render call. Default NULL.
   const char *aovs;
+  // Environment light (the command line's `--env`): the path of an equirectangular
+  // (latitude-longitude) map of linear RGB radiance in W/(m² sr), `.exr` (channels R, G, B)
+  // or `.hdr` (Radiance RGBE), whose top row is +Y, whose centre looks along +X and u = 0.75
+  // along +Z; NULL for none. Must be NULL when `background` is set. The file is read by
+  // every render call (RESTIR_IO_ERROR when it cannot be read, RESTIR_PARSE_ERROR when it is
+  // not a valid map). Default NULL. (Appended in version 4, as are the fields after it: a
+  // caller whose `struct_size` ends before them gets their defaults.)
+  const char *env;
+  // Multiplier of the `env` map's radiance, finite and >= 0 (`--env-strength`); must stay
+  // at its default when `env` is NULL. Default 1.
+  float env_strength;
+  // Rotation of the `env` map about +Y in degrees, finite (`--env-rotate`; right-handed: 90
+  // turns the map's centre from +X to -Z); must stay at its default when `env` is NULL.
+  // Default 0.
+  float env_rotate_degrees;
+  // A constant sky instead of a map (`--background`): NULL for none, or 3 floats of linear
+  // RGB radiance in W/(m² sr), each finite and >= 0. Must be NULL when `env` is set. Only
+  // read during the render call. Default NULL.
+  const float *background;
+  // A `restir_emitter_sampling` value. Default RESTIR_EMITTER_SAMPLING_TEXEL.
+  uint32_t emitter_sampling;
 } restir_render_settings;
 
 // Progress callback: called after every iteration with the fraction of the budget spent, in
@@ -501,6 +533,7 @@ enum restir_result restir_render_settings_init(struct restir_render_settings *se
 // only on success.
 //
 // Errors: RESTIR_NULL_ARGUMENT, RESTIR_INVALID_ARGUMENT (settings), RESTIR_UNSUPPORTED,
+// RESTIR_IO_ERROR and RESTIR_PARSE_ERROR (the `env` map cannot be read, is not a valid map),
 // RESTIR_BUFFER_TOO_SMALL, RESTIR_RENDER_ERROR, RESTIR_CANCELLED (the callback returned
 // non-zero), RESTIR_BUSY (the context or the scene is already rendering).
 // Ownership: nothing changes hands; `rgba`, `settings` and `user` stay the caller's.
@@ -564,7 +597,7 @@ enum restir_result restir_gi_settings_init(struct restir_gi_settings *settings,
 // a new result handle to `*out_result`. A render the progress callback stops early still
 // succeeds: its result holds the iterations done, and its stats say `cancelled = 1`.
 //
-// Errors: as `restir_render_to_exr` without RESTIR_IO_ERROR and RESTIR_CANCELLED;
+// Errors: as `restir_render_to_buffer` without RESTIR_BUFFER_TOO_SMALL and RESTIR_CANCELLED;
 // `*out_result` is written only on success. Ownership: the caller owns the result and frees it
 // with `restir_render_result_free`; it holds no reference to the scene, the context or the
 // settings, which may be freed first. Thread safety: as `restir_render_to_buffer`.

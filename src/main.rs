@@ -4,7 +4,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 
 use restir::film::{self, AovSet, Image};
@@ -13,7 +13,7 @@ use restir::integrators::{
     RestirGiSettings, RestirSettings,
 };
 use restir::lights::{
-    EmitterSampling, Environment, EnvironmentSettings, LightSamplerKind, LightSet,
+    EmitterSampling, Environment, EnvironmentError, EnvironmentSettings, LightSamplerKind,
 };
 use restir::sampling::sampler::SamplerKind;
 use restir::scene::{self, Scene};
@@ -635,18 +635,13 @@ fn environment(args: &RenderArgs) -> Result<Option<Environment>> {
     if args.env.is_none() && (args.env_strength.is_some() || args.env_rotate.is_some()) {
         bail!("--env-strength and --env-rotate apply to an --env map, and none is given");
     }
-    if !(settings.strength.is_finite() && settings.strength >= 0.0) {
-        bail!(
-            "--env-strength {} must be a finite number >= 0",
-            settings.strength
-        );
-    }
-    if !settings.rotate_degrees.is_finite() {
-        bail!(
-            "--env-rotate {} must be a finite number",
-            settings.rotate_degrees
-        );
-    }
+    settings.validate().map_err(|e| {
+        let flag = match e {
+            EnvironmentError::Strength(_) => "--env-strength",
+            _ => "--env-rotate",
+        };
+        anyhow!("{flag}: {e}")
+    })?;
     Ok(match (&args.env, args.background) {
         (Some(path), _) => Some(Environment::load(path, settings)?),
         (None, Some(rgb)) => Some(Environment::constant(rgb)?),
@@ -692,10 +687,7 @@ fn render(args: RenderArgs) -> Result<()> {
     let integrator = integrator_settings(&args)?;
     let environment = environment(&args)?;
     let mut world = World::new(scene).with_context(|| label.clone())?;
-    let emitter_sampling = args.emitter_sampling.unwrap_or_default();
-    if emitter_sampling != EmitterSampling::default() {
-        world.lights = LightSet::with_emitter_sampling(&world.scene, emitter_sampling);
-    }
+    world.set_emitter_sampling(args.emitter_sampling.unwrap_or_default());
     world.set_environment(environment);
     let built = started.elapsed().as_secs_f64();
     let settings = RenderSettings {

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
 use crate::embree::{self, CandidateHit, Device, Hit, HitFilter, Ray, SceneBuilder, TraceScene};
-use crate::lights::{Environment, LightPoint, LightSet};
+use crate::lights::{EmitterSampling, Environment, LightPoint, LightSet};
 use crate::scene::{Mesh, Scene};
 
 /// Errors preparing a scene for rendering.
@@ -201,6 +201,13 @@ impl World {
     /// light index). Integrators and light samplers are built afresh for the new light set.
     pub fn set_environment(&mut self, environment: Option<Environment>) {
         self.lights.set_environment(&self.scene, environment);
+    }
+
+    /// Switches how points are drawn on textured emitters ([`LightSet::set_emitter_sampling`]:
+    /// only their texel tables change, and nothing when `sampling` is already the world's).
+    /// Integrators and light samplers are built afresh for the new light set.
+    pub fn set_emitter_sampling(&mut self, sampling: EmitterSampling) {
+        self.lights.set_emitter_sampling(&self.scene, sampling);
     }
 
     /// The Embree version traced with.

@@ -5,8 +5,9 @@
 //! - `restir_context`: holds the last error message of the calls made with it.
 //! - `restir_scene`: a scene made ready to render (loaded from a glTF file or buffer, or
 //!   built from arrays); see `scene`.
-//! - `restir_render_settings`: size, budget, seed, integrator, AOVs; see `render`, and for
-//!   the ReSTIR options `restir_di_settings` and `restir_gi_settings` in `restir_settings`.
+//! - `restir_render_settings`: size, budget, seed, integrator, AOVs, environment light,
+//!   emitter sampling; see `render`, and for the ReSTIR options `restir_di_settings` and
+//!   `restir_gi_settings` in `restir_settings`.
 //! - `restir_render_result`: a finished render's layers and counters; see `result`.
 //!
 //! Versioning: every struct the caller passes only grows by appending fields, and says which
@@ -33,9 +34,9 @@ use std::sync::Mutex;
 use crate::integrators::RenderPool;
 
 pub use render::{
-    restir_integrator, restir_light_sampler, restir_progress_fn, restir_render_settings,
-    restir_render_settings_default, restir_render_settings_init, restir_render_to_buffer,
-    restir_render_to_exr, restir_sampler,
+    restir_emitter_sampling, restir_integrator, restir_light_sampler, restir_progress_fn,
+    restir_render_settings, restir_render_settings_default, restir_render_settings_init,
+    restir_render_to_buffer, restir_render_to_exr, restir_sampler,
 };
 pub use restir_settings::{
     restir_bias_correction, restir_di_settings, restir_di_settings_init, restir_gi_settings,
@@ -68,7 +69,8 @@ pub enum restir_result {
     RESTIR_BUFFER_TOO_SMALL = 3,
     /// A file could not be read or written.
     RESTIR_IO_ERROR = 4,
-    /// A scene file or buffer is not valid glTF 2.0 (or has invalid data).
+    /// A scene file or buffer is not valid glTF 2.0 (or has invalid data), or an environment
+    /// map file is not a valid map.
     RESTIR_PARSE_ERROR = 5,
     /// The request needs a feature this build does not have.
     RESTIR_UNSUPPORTED = 6,

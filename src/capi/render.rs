@@ -6,6 +6,9 @@
 //! same image bit for bit.
 
 use std::ffi::{c_char, c_float, c_int, c_void};
+use std::path::Path;
+
+use glam::Vec3;
 
 use super::restir_settings::{di_settings, gi_settings, restir_di_settings, restir_gi_settings};
 use super::scene::restir_scene;
@@ -16,9 +19,12 @@ use crate::film::{self, AovSet, Image};
 use crate::integrators::{
     self, Budget, IntegratorSettings, PathSettings, RenderError, RenderOutput, RenderSettings,
 };
-use crate::lights::LightSamplerKind;
+use crate::lights::{
+    EmitterSampling, Environment, EnvironmentError, EnvironmentSettings, LightSamplerKind,
+};
 use crate::sampling::sampler::SamplerKind;
 use crate::scene::select_camera;
+use crate::world::World;
 
 /// Largest accepted image side in pixels (the command line's limit).
 pub const RESTIR_MAX_IMAGE_SIDE: u32 = 16384;
@@ -66,6 +72,19 @@ pub enum restir_sampler {
     RESTIR_SAMPLER_INDEPENDENT = 0,
     /// Owen-scrambled Sobol' points.
     RESTIR_SAMPLER_SOBOL = 1,
+}
+
+/// How points are drawn on emitters with an emissive texture (the `emitter_sampling` field;
+/// the command line's `--emitter-sampling`). Stable values.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[allow(clippy::enum_variant_names)]
+pub enum restir_emitter_sampling {
+    /// By texel: cells of each textured emitter in proportion to the emission they hold, and
+    /// its power from the texels it covers.
+    RESTIR_EMITTER_SAMPLING_TEXEL = 0,
+    /// Uniformly by area, with the power of the texture's mean (for comparisons).
+    RESTIR_EMITTER_SAMPLING_UNIFORM = 1,
 }
 
 /// Progress callback: called after every iteration with the fraction of the budget spent, in
@@ -128,12 +147,35 @@ pub struct restir_render_settings {
     /// readable with `restir_render_result_copy_layer`; `restir_render_to_buffer` (colour only)
     /// rejects them. Only read during the render call. Default NULL.
     pub aovs: *const c_char,
+    /// Environment light (the command line's `--env`): the path of an equirectangular
+    /// (latitude-longitude) map of linear RGB radiance in W/(m² sr), `.exr` (channels R, G, B)
+    /// or `.hdr` (Radiance RGBE), whose top row is +Y, whose centre looks along +X and u = 0.75
+    /// along +Z; NULL for none. Must be NULL when `background` is set. The file is read by
+    /// every render call (RESTIR_IO_ERROR when it cannot be read, RESTIR_PARSE_ERROR when it is
+    /// not a valid map). Default NULL. (Appended in version 4, as are the fields after it: a
+    /// caller whose `struct_size` ends before them gets their defaults.)
+    pub env: *const c_char,
+    /// Multiplier of the `env` map's radiance, finite and >= 0 (`--env-strength`); must stay
+    /// at its default when `env` is NULL. Default 1.
+    pub env_strength: f32,
+    /// Rotation of the `env` map about +Y in degrees, finite (`--env-rotate`; right-handed: 90
+    /// turns the map's centre from +X to -Z); must stay at its default when `env` is NULL.
+    /// Default 0.
+    pub env_rotate_degrees: f32,
+    /// A constant sky instead of a map (`--background`): NULL for none, or 3 floats of linear
+    /// RGB radiance in W/(m² sr), each finite and >= 0. Must be NULL when `env` is set. Only
+    /// read during the render call. Default NULL.
+    pub background: *const f32,
+    /// A `restir_emitter_sampling` value. Default RESTIR_EMITTER_SAMPLING_TEXEL.
+    pub emitter_sampling: u32,
 }
 
 /// `struct_size` of the first version of `restir_render_settings`, which ends after `camera`.
 const SETTINGS_V1_SIZE: usize = std::mem::offset_of!(restir_render_settings, sampler);
 /// `struct_size` of the second version, which ends after `sampler` (and its padding).
 const SETTINGS_V2_SIZE: usize = std::mem::offset_of!(restir_render_settings, restir_di);
+/// `struct_size` of the third version, which ends after `aovs`.
+const SETTINGS_V3_SIZE: usize = std::mem::offset_of!(restir_render_settings, env);
 
 // Version 3 begins where a C compiler ends version 2: after `sampler`, padded to the struct's
 // alignment (a platform where this fails would need an explicit padding field).
@@ -142,18 +184,28 @@ const _: () = assert!(
         == (std::mem::offset_of!(restir_render_settings, sampler) + 4)
             .next_multiple_of(std::mem::align_of::<restir_render_settings>())
 );
+// Version 4 begins where a C compiler ends version 3: right after `aovs` (a pointer, so no
+// padding between them).
+const _: () = assert!(
+    SETTINGS_V3_SIZE
+        == (std::mem::offset_of!(restir_render_settings, aovs)
+            + std::mem::size_of::<*const c_char>())
+        .next_multiple_of(std::mem::align_of::<restir_render_settings>())
+);
 
 impl Versioned for restir_render_settings {
     const NAME: &'static str = "restir_render_settings";
     const SIZES: &'static [usize] = &[
         SETTINGS_V1_SIZE,
         SETTINGS_V2_SIZE,
+        SETTINGS_V3_SIZE,
         std::mem::size_of::<restir_render_settings>(),
     ];
 
     /// The defaults: the command line's, from the same `Default` impls.
     fn defaults() -> restir_render_settings {
         let path = PathSettings::default();
+        let env = EnvironmentSettings::default();
         restir_render_settings {
             struct_size: std::mem::size_of::<restir_render_settings>() as u32,
             width: DEFAULT_WIDTH,
@@ -170,6 +222,11 @@ impl Versioned for restir_render_settings {
             restir_di: std::ptr::null(),
             restir_gi: std::ptr::null(),
             aovs: std::ptr::null(),
+            env: std::ptr::null(),
+            env_strength: env.strength,
+            env_rotate_degrees: env.rotate_degrees,
+            background: std::ptr::null(),
+            emitter_sampling: emitter_sampling_code(EmitterSampling::default()) as u32,
         }
     }
 }
@@ -178,6 +235,13 @@ pub(super) fn sampler_code(kind: SamplerKind) -> restir_sampler {
     match kind {
         SamplerKind::Independent => restir_sampler::RESTIR_SAMPLER_INDEPENDENT,
         SamplerKind::Sobol => restir_sampler::RESTIR_SAMPLER_SOBOL,
+    }
+}
+
+pub(super) fn emitter_sampling_code(sampling: EmitterSampling) -> restir_emitter_sampling {
+    match sampling {
+        EmitterSampling::Texel => restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_TEXEL,
+        EmitterSampling::Uniform => restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_UNIFORM,
     }
 }
 
@@ -228,15 +292,87 @@ pub unsafe extern "C" fn restir_render_settings_init(
     unsafe { super::init_struct(settings, struct_size) }
 }
 
-/// Maps the C settings onto `RenderSettings` for `scene`, as the command line does.
+/// A render the C settings ask for: the renderer's settings, and the lights to set on the
+/// scene's world before it starts.
+pub(super) struct RenderRequest {
+    /// The renderer's settings.
+    pub(super) settings: RenderSettings,
+    /// The environment light, loaded (`env` or `background`), or none.
+    pub(super) environment: Option<Environment>,
+    /// How textured emitters are sampled.
+    pub(super) emitter_sampling: EmitterSampling,
+}
+
+/// The C code of an error loading or checking an environment light.
+fn environment_error(field: &str, e: EnvironmentError) -> CapiError {
+    let message = format!("settings.{field}: {e}");
+    match e {
+        EnvironmentError::Io { .. } => CapiError::Io(message),
+        EnvironmentError::File { .. } | EnvironmentError::Exr(_) => CapiError::Parse(message),
+        EnvironmentError::Strength(_)
+        | EnvironmentError::Rotation(_)
+        | EnvironmentError::Invalid(_) => CapiError::InvalidArgument(message),
+    }
+}
+
+/// The environment light `s.env` or `s.background` asks for, checked and loaded as the
+/// command line's `--env`, `--env-strength`, `--env-rotate` and `--background` are.
 ///
 /// # Safety
-/// `s.camera` and `s.aovs` must be NULL or nul-terminated strings, `s.restir_di` and
-/// `s.restir_gi` NULL or readable structs of their `struct_size`.
+/// `s.env` must be NULL or a nul-terminated string, `s.background` NULL or 3 readable floats.
+unsafe fn environment(s: &restir_render_settings) -> Result<Option<Environment>, CapiError> {
+    let settings = EnvironmentSettings {
+        strength: s.env_strength,
+        rotate_degrees: s.env_rotate_degrees,
+    };
+    settings.validate().map_err(|e| {
+        let field = match e {
+            EnvironmentError::Strength(_) => "env_strength",
+            _ => "env_rotate_degrees",
+        };
+        environment_error(field, e)
+    })?;
+    let background = (!s.background.is_null()).then(|| {
+        // SAFETY: non-null, 3 readable floats by the caller's contract.
+        Vec3::from_array(unsafe { s.background.cast::<[f32; 3]>().read_unaligned() })
+    });
+    if s.env.is_null() {
+        if settings != EnvironmentSettings::default() {
+            return Err(CapiError::InvalidArgument(format!(
+                "settings.env_strength {} and env_rotate_degrees {} apply to an environment map, \
+                 and settings.env is NULL (leave them at their defaults)",
+                settings.strength, settings.rotate_degrees
+            )));
+        }
+        return background
+            .map(|rgb| Environment::constant(rgb).map_err(|e| environment_error("background", e)))
+            .transpose();
+    }
+    if background.is_some() {
+        return Err(CapiError::InvalidArgument(
+            "settings.env and settings.background are both set: the environment is a map or a \
+             constant sky (set one of them to NULL)"
+                .to_string(),
+        ));
+    }
+    // SAFETY: non-null and nul-terminated by the caller's contract.
+    let path = unsafe { c_str_arg(s.env, "settings.env") }?;
+    Environment::load(Path::new(path), settings)
+        .map(Some)
+        .map_err(|e| environment_error("env", e))
+}
+
+/// Maps the C settings onto `RenderSettings` for `scene` and the lights to set, as the command
+/// line does. The environment map, if any, is loaded last, after every other check.
+///
+/// # Safety
+/// `s.camera`, `s.aovs` and `s.env` must be NULL or nul-terminated strings, `s.restir_di` and
+/// `s.restir_gi` NULL or readable structs of their `struct_size`, `s.background` NULL or 3
+/// readable floats.
 pub(super) unsafe fn render_settings(
     s: &restir_render_settings,
     scene: &restir_scene,
-) -> Result<RenderSettings, CapiError> {
+) -> Result<RenderRequest, CapiError> {
     for (name, v) in [("width", s.width), ("height", s.height)] {
         if v == 0 || v > RESTIR_MAX_IMAGE_SIDE {
             return Err(CapiError::InvalidArgument(format!(
@@ -362,9 +498,11 @@ pub(super) unsafe fn render_settings(
         // SAFETY: non-null and nul-terminated by the caller's contract.
         Some(unsafe { c_str_arg(s.camera, "settings.camera") }?)
     };
-    let world_scene = &scene.world.scene;
-    let camera = select_camera(&world_scene.cameras, wanted, &world_scene.bounds())
-        .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
+    let camera = {
+        let world_scene = &scene.world().scene;
+        select_camera(&world_scene.cameras, wanted, &world_scene.bounds())
+            .map_err(|e| CapiError::InvalidArgument(e.to_string()))?
+    };
     let aovs: AovSet = if s.aovs.is_null() {
         AovSet::EMPTY
     } else {
@@ -373,16 +511,36 @@ pub(super) unsafe fn render_settings(
             .parse()
             .map_err(|e| CapiError::InvalidArgument(format!("settings.aovs: {e}")))?
     };
-    Ok(RenderSettings {
-        width: s.width,
-        height: s.height,
-        budget,
-        seed: s.seed,
-        threads,
-        camera,
-        aovs,
-        integrator,
-        sampler,
+    let emitter_sampling = match s.emitter_sampling {
+        v if v == restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_TEXEL as u32 => {
+            EmitterSampling::Texel
+        }
+        v if v == restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_UNIFORM as u32 => {
+            EmitterSampling::Uniform
+        }
+        v => {
+            return Err(CapiError::InvalidArgument(format!(
+                "settings.emitter_sampling {v} is not a restir_emitter_sampling (0 texel, 1 \
+                 uniform)"
+            )))
+        }
+    };
+    // SAFETY: `s.env` and `s.background` are NULL or valid by the caller's contract.
+    let environment = unsafe { environment(s) }?;
+    Ok(RenderRequest {
+        settings: RenderSettings {
+            width: s.width,
+            height: s.height,
+            budget,
+            seed: s.seed,
+            threads,
+            camera,
+            aovs,
+            integrator,
+            sampler,
+        },
+        environment,
+        emitter_sampling,
     })
 }
 
@@ -408,13 +566,25 @@ pub(super) unsafe fn render_output(
     // SAFETY: non-null, readable by the caller's contract.
     let s: restir_render_settings = unsafe { read_sized(settings) }?;
     // SAFETY: the settings' pointers are NULL or valid by the caller's contract.
-    let rs = unsafe { render_settings(&s, scene) }?;
+    let RenderRequest {
+        settings: rs,
+        environment,
+        emitter_sampling,
+    } = unsafe { render_settings(&s, scene) }?;
     check_output(&rs)?;
     let _ctx_busy = ctx.begin_render()?;
     let _scene_busy = BusyGuard::acquire(&scene.rendering, "scene")?;
     let out = ctx
         .with_pool(rs.threads, |pool| {
-            integrators::render_on(pool, &scene.world, &rs, &mut |p| match progress {
+            // The lights this render asks for, set while no other render of the scene can run
+            // (it is marked busy); the texel tables are built on the render threads.
+            {
+                let mut guard = scene.world_mut();
+                let world: &mut World = &mut guard;
+                pool.install(|| world.set_emitter_sampling(emitter_sampling));
+                world.set_environment(environment);
+            }
+            integrators::render_on(pool, &scene.world(), &rs, &mut |p| match progress {
                 None => true,
                 // SAFETY: the caller passed a callback valid with `user`.
                 Some(f) => (unsafe { f(user, p.fraction as f32) }) == 0,
@@ -460,6 +630,7 @@ unsafe fn render_image(
 /// only on success.
 ///
 /// Errors: RESTIR_NULL_ARGUMENT, RESTIR_INVALID_ARGUMENT (settings), RESTIR_UNSUPPORTED,
+/// RESTIR_IO_ERROR and RESTIR_PARSE_ERROR (the `env` map cannot be read, is not a valid map),
 /// RESTIR_BUFFER_TOO_SMALL, RESTIR_RENDER_ERROR, RESTIR_CANCELLED (the callback returned
 /// non-zero), RESTIR_BUSY (the context or the scene is already rendering).
 /// Ownership: nothing changes hands; `rgba`, `settings` and `user` stay the caller's.

@@ -186,7 +186,7 @@ impl restir_render_stats {
 /// a new result handle to `*out_result`. A render the progress callback stops early still
 /// succeeds: its result holds the iterations done, and its stats say `cancelled = 1`.
 ///
-/// Errors: as `restir_render_to_exr` without RESTIR_IO_ERROR and RESTIR_CANCELLED;
+/// Errors: as `restir_render_to_buffer` without RESTIR_BUFFER_TOO_SMALL and RESTIR_CANCELLED;
 /// `*out_result` is written only on success. Ownership: the caller owns the result and frees it
 /// with `restir_render_result_free`; it holds no reference to the scene, the context or the
 /// settings, which may be freed first. Thread safety: as `restir_render_to_buffer`.

@@ -1,5 +1,6 @@
 //! Misuse and behaviour tests of the C ABI, calling the exported functions as C would.
 
+mod environment;
 mod options;
 
 use std::ffi::{c_float, c_int, c_void, CStr, CString};
@@ -843,7 +844,9 @@ fn default_settings_are_the_library_defaults() {
     let scene = build(&ctx, &Arrays::floor().desc()).expect("a scene");
     let mut s = default_settings();
     // SAFETY: a live scene handle; `s.camera` is NULL.
-    let rs = unsafe { render_settings(&s, &*scene.0) }.expect("default settings are valid");
+    let rs = unsafe { render_settings(&s, &*scene.0) }
+        .expect("default settings are valid")
+        .settings;
     assert_eq!(
         (rs.width, rs.height, rs.budget, rs.seed, rs.threads),
         (
@@ -858,16 +861,27 @@ fn default_settings_are_the_library_defaults() {
         rs.integrator,
         IntegratorSettings::Path(PathSettings::default())
     );
+    // SAFETY: as above.
+    let request = unsafe { render_settings(&s, &*scene.0) }.expect("default settings are valid");
+    assert!(request.environment.is_none());
+    assert_eq!(
+        request.emitter_sampling,
+        crate::lights::EmitterSampling::default()
+    );
     s.integrator = restir_integrator::RESTIR_INTEGRATOR_RESTIR_DI as u32;
     // SAFETY: as above.
-    let rs = unsafe { render_settings(&s, &*scene.0) }.expect("default settings are valid");
+    let rs = unsafe { render_settings(&s, &*scene.0) }
+        .expect("default settings are valid")
+        .settings;
     assert_eq!(
         rs.integrator,
         IntegratorSettings::RestirDi(RestirDiSettings::default())
     );
     s.integrator = restir_integrator::RESTIR_INTEGRATOR_RESTIR as u32;
     // SAFETY: as above.
-    let rs = unsafe { render_settings(&s, &*scene.0) }.expect("default settings are valid");
+    let rs = unsafe { render_settings(&s, &*scene.0) }
+        .expect("default settings are valid")
+        .settings;
     assert_eq!(
         rs.integrator,
         IntegratorSettings::Restir(crate::integrators::RestirSettings::default())

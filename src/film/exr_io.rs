@@ -66,6 +66,18 @@ pub fn write_exr(image: &Image, path: impl AsRef<Path>) -> Result<(), FilmError>
 /// subsampled RGB channels are errors. Errors name the file.
 pub fn read_exr_rgb(path: impl AsRef<Path>) -> Result<(u32, u32, Vec<[f32; 3]>), FilmError> {
     let path = path.as_ref();
+    let file = std::fs::File::open(path).map_err(|e| FilmError::Exr {
+        path: path.to_owned(),
+        source: e.into(),
+    })?;
+    read_exr_rgb_from(file, path)
+}
+
+/// [`read_exr_rgb`] of an opened file; `path` names it in errors.
+pub fn read_exr_rgb_from(
+    file: std::fs::File,
+    path: &Path,
+) -> Result<(u32, u32, Vec<[f32; 3]>), FilmError> {
     let content_error = |reason: String| FilmError::ExrContent {
         path: path.to_owned(),
         reason,
@@ -77,7 +89,7 @@ pub fn read_exr_rgb(path: impl AsRef<Path>) -> Result<(u32, u32, Vec<[f32; 3]>),
         .all_layers()
         .all_attributes()
         .non_parallel()
-        .from_file(path)
+        .from_unbuffered(file)
         .map_err(|source| FilmError::Exr {
             path: path.to_owned(),
             source,

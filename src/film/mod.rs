@@ -22,7 +22,7 @@ mod png_io;
 pub use accum::{Film, FilmRow, FilmSample, Pixel, ReservoirAovs};
 pub use aov::{Aov, AovSet};
 pub use compare::{rel_mse, rmse, REL_MSE_EPSILON};
-pub use exr_io::{read_exr_rgb, write_exr};
+pub use exr_io::{read_exr_rgb, read_exr_rgb_from, write_exr};
 pub use image::{Channel, Image};
 pub use png_io::{srgb_oetf, tonemap_to_srgb8, write_png};
 

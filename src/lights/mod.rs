@@ -216,6 +216,8 @@ pub struct LightSet {
     /// Radius of the sphere bounding the scene (for the power of directional lights and the
     /// environment).
     scene_radius: f32,
+    /// How points are drawn on textured emitters.
+    emitter_sampling: EmitterSampling,
     /// The cells of textured emitters (empty with [`EmitterSampling::Uniform`]).
     texel: texel::TexelTables,
     /// The environment, light `triangles.len() + punctual.len()` when set.
@@ -239,6 +241,27 @@ fn emissive_triangles(scene: &Scene, mesh: &crate::scene::Mesh) -> Vec<u32> {
             object_vertices(mesh, t).is_some_and(|[a, b, c]| (b - a).cross(c - a) != Vec3::ZERO)
         })
         .collect()
+}
+
+/// Per mesh of `scene`: its emitting triangles ([`emissive_triangles`]), in rank order.
+fn mesh_emitters(scene: &Scene) -> Vec<Vec<u32>> {
+    scene
+        .meshes
+        .par_iter()
+        .map(|mesh| emissive_triangles(scene, mesh))
+        .collect()
+}
+
+/// The texel tables `sampling` needs for the emitters of `scene` (per mesh, in rank order).
+fn texel_tables(
+    scene: &Scene,
+    mesh_emitters: &[Vec<u32>],
+    sampling: EmitterSampling,
+) -> texel::TexelTables {
+    match sampling {
+        EmitterSampling::Texel => texel::TexelTables::new(scene, mesh_emitters),
+        EmitterSampling::Uniform => texel::TexelTables::default(),
+    }
 }
 
 /// Object-space vertices of triangle `t` of `mesh`, when its indices are in range.
@@ -283,11 +306,7 @@ impl LightSet {
     /// [`Self::new`] with textured emitters sampled as `sampling` says.
     pub fn with_emitter_sampling(scene: &Scene, sampling: EmitterSampling) -> LightSet {
         // Per mesh: its emitters, and each triangle's rank among them.
-        let mesh_emitters: Vec<Vec<u32>> = scene
-            .meshes
-            .par_iter()
-            .map(|mesh| emissive_triangles(scene, mesh))
-            .collect();
+        let mesh_emitters = mesh_emitters(scene);
         let mesh_rank: Vec<Vec<u32>> = scene
             .meshes
             .par_iter()
@@ -364,18 +383,30 @@ impl LightSet {
             0.0
         };
 
-        let texel = match sampling {
-            EmitterSampling::Texel => texel::TexelTables::new(scene, &mesh_emitters),
-            EmitterSampling::Uniform => texel::TexelTables::default(),
-        };
         LightSet {
             triangles,
             punctual: scene.lights.clone(),
             instance_base,
             mesh_rank,
             scene_radius,
-            texel,
+            emitter_sampling: sampling,
+            texel: texel_tables(scene, &mesh_emitters, sampling),
             environment: None,
+        }
+    }
+
+    /// How points are drawn on textured emitters.
+    pub fn emitter_sampling(&self) -> EmitterSampling {
+        self.emitter_sampling
+    }
+
+    /// Switches how points are drawn on the textured emitters of `scene`'s light set: only the
+    /// texel tables are built (or dropped), and nothing when `sampling` is already the set's.
+    /// Light samplers built before no longer match the set.
+    pub fn set_emitter_sampling(&mut self, scene: &Scene, sampling: EmitterSampling) {
+        if sampling != self.emitter_sampling {
+            self.texel = texel_tables(scene, &mesh_emitters(scene), sampling);
+            self.emitter_sampling = sampling;
         }
     }
 

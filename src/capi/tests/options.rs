@@ -5,7 +5,7 @@
 use super::*;
 use crate::capi::restir_settings::{di_settings, gi_settings};
 use crate::integrators::{BiasCorrection, RestirDiSettings, RestirGiSettings};
-use crate::lights::LightSamplerKind;
+use crate::lights::{EmitterSampling, EnvironmentSettings, LightSamplerKind};
 
 /// A result handle, freed on drop.
 struct ResultHandle(*mut restir_render_result);
@@ -127,6 +127,7 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
     let bias =
         |b: BiasCorrection| format!("RESTIR_BIAS_CORRECTION_{}", b.to_string().to_uppercase());
     let flag = |b: bool| u32::from(b).to_string();
+    let env = EnvironmentSettings::default();
     for (strukt, field, value) in [
         (
             "restir_di_settings",
@@ -194,6 +195,21 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
             "restir_material",
             "alpha_cutoff",
             crate::materials::AlphaMode::DEFAULT_CUTOFF.to_string(),
+        ),
+        (
+            "restir_render_settings",
+            "env_strength",
+            env.strength.to_string(),
+        ),
+        (
+            "restir_render_settings",
+            "env_rotate_degrees",
+            env.rotate_degrees.to_string(),
+        ),
+        (
+            "restir_render_settings",
+            "emitter_sampling",
+            format!("{:?}", emitter_sampling_code(EmitterSampling::default())),
         ),
     ] {
         let doc = header_doc(strukt, field);
@@ -1050,6 +1066,7 @@ fn the_readme_states_the_c_settings_defaults() {
     };
     let d = default_settings();
     let path = PathSettings::default();
+    let env = EnvironmentSettings::default();
     for (field, value) in [
         ("`width`, `height`", format!("{}, {}", d.width, d.height)),
         ("`spp`", d.spp.to_string()),
@@ -1059,6 +1076,13 @@ fn the_readme_states_the_c_settings_defaults() {
         ("`max_depth`", path.max_depth.to_string()),
         ("`light_sampler`", path.light_sampler.to_string()),
         ("`sampler`", SamplerKind::default().name().to_string()),
+        ("`env`, `background`", "NULL, NULL".to_string()),
+        ("`env_strength`", env.strength.to_string()),
+        ("`env_rotate_degrees`", env.rotate_degrees.to_string()),
+        (
+            "`emitter_sampling`",
+            EmitterSampling::default().name().to_string(),
+        ),
     ] {
         assert_eq!(last_cell(field), value, "README: the default of {field}");
     }

@@ -60,10 +60,32 @@ impl Default for EnvironmentSettings {
     }
 }
 
+impl EnvironmentSettings {
+    /// Checks the settings: a finite strength >= 0 and a finite rotation.
+    pub fn validate(&self) -> Result<(), EnvironmentError> {
+        if !(self.strength.is_finite() && self.strength >= 0.0) {
+            return Err(EnvironmentError::Strength(self.strength));
+        }
+        if !self.rotate_degrees.is_finite() {
+            return Err(EnvironmentError::Rotation(self.rotate_degrees));
+        }
+        Ok(())
+    }
+}
+
 /// Errors building an environment light.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvironmentError {
-    /// A map file that cannot be read or is not a valid map.
+    /// A map file that cannot be opened or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the system reported.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A map file that is not a valid map.
     #[error("{}: {reason}", path.display())]
     File {
         /// The file.
@@ -74,7 +96,13 @@ pub enum EnvironmentError {
     /// An EXR map that cannot be read (the error names the file).
     #[error(transparent)]
     Exr(#[from] crate::film::FilmError),
-    /// Invalid settings or texels given directly (not from a file).
+    /// A strength that is not finite and >= 0 ([`EnvironmentSettings::strength`]).
+    #[error("environment strength {0} must be finite and >= 0")]
+    Strength(f32),
+    /// A rotation that is not finite ([`EnvironmentSettings::rotate_degrees`]).
+    #[error("environment rotation {0} degrees must be finite")]
+    Rotation(f32),
+    /// Invalid texels given directly (not from a file).
     #[error("environment: {0}")]
     Invalid(String),
 }
@@ -111,14 +139,15 @@ pub struct Environment {
 
 impl Environment {
     /// The map of `width × height` texels (row-major from the top row, linear RGB radiance,
-    /// each channel finite and ≥ 0) placed by `settings`. Errors name the first bad texel or
-    /// setting.
+    /// each channel finite and ≥ 0) placed by `settings`. Errors name the bad setting or the
+    /// first bad texel.
     pub fn new(
         width: u32,
         height: u32,
         texels: Vec<Vec3>,
         settings: EnvironmentSettings,
     ) -> Result<Environment, EnvironmentError> {
+        settings.validate()?;
         Self::build(width, height, texels, settings).map_err(EnvironmentError::Invalid)
     }
 
@@ -136,14 +165,20 @@ impl Environment {
     }
 
     /// Loads an equirectangular map from a `.exr` (channels R, G, B) or `.hdr` (Radiance RGBE)
-    /// file. Every error names the file.
+    /// file placed by `settings` (checked first). Every error about the file names it: `Io`
+    /// when it cannot be opened or read, `File` or `Exr` when it is not a valid map.
     pub fn load(
         path: &Path,
         settings: EnvironmentSettings,
     ) -> Result<Environment, EnvironmentError> {
+        settings.validate()?;
         let file_error = |reason: String| EnvironmentError::File {
             path: path.to_owned(),
             reason,
+        };
+        let io_error = |source: std::io::Error| EnvironmentError::Io {
+            path: path.to_owned(),
+            source,
         };
         let extension = path
             .extension()
@@ -151,12 +186,13 @@ impl Environment {
             .map(str::to_ascii_lowercase);
         let (width, height, texels) = match extension.as_deref() {
             Some("exr") => {
-                let (w, h, rgb) = crate::film::read_exr_rgb(path)?;
+                let file = std::fs::File::open(path).map_err(io_error)?;
+                let (w, h, rgb) = crate::film::read_exr_rgb_from(file, path)?;
                 check_size(w, h).map_err(file_error)?;
                 (w, h, rgb.into_iter().map(Vec3::from).collect())
             }
             Some("hdr") => {
-                let bytes = std::fs::read(path).map_err(|e| file_error(e.to_string()))?;
+                let bytes = std::fs::read(path).map_err(io_error)?;
                 rgbe::decode(&bytes).map_err(file_error)?
             }
             _ => {
@@ -168,12 +204,14 @@ impl Environment {
         Self::build(width, height, texels, settings).map_err(file_error)
     }
 
+    /// The map of the texels, with `settings` already checked.
     fn build(
         width: u32,
         height: u32,
         mut texels: Vec<Vec3>,
         settings: EnvironmentSettings,
     ) -> Result<Environment, String> {
+        debug_assert!(settings.validate().is_ok());
         check_size(width, height)?;
         if texels.len() as u64 != width as u64 * height as u64 {
             return Err(format!(
@@ -185,12 +223,6 @@ impl Environment {
             strength,
             rotate_degrees,
         } = settings;
-        if !(strength.is_finite() && strength >= 0.0) {
-            return Err(format!("strength {strength} must be finite and >= 0"));
-        }
-        if !rotate_degrees.is_finite() {
-            return Err(format!("rotation {rotate_degrees} must be finite"));
-        }
         if let Some(k) = texels
             .iter()
             .position(|t| !(t.is_finite() && t.min_element() >= 0.0))
