@@ -234,6 +234,121 @@ fn render_from_arrays_in_process(out: &Path) {
     }
 }
 
+/// Writes an 8 × 4 equirectangular EXR map whose texels all differ.
+fn write_env_map(path: &Path) {
+    let rgb: Vec<[f32; 3]> = (0..32)
+        .map(|i| [0.2 + 0.1 * (i % 8) as f32, 0.3 + 0.2 * (i / 8) as f32, 0.5])
+        .collect();
+    let image = restir::film::Image::from_rgb(8, 4, &rgb).unwrap_or_else(|e| panic!("{e}"));
+    restir::film::write_exr(&image, path).unwrap_or_else(|e| panic!("{e}"));
+}
+
+/// The environment light and the emitter sampling through the C ABI write the command line's
+/// file byte for byte, render after render of one scene handle (each render sets the scene's
+/// lights to its own settings), and each of them changes the image.
+#[test]
+fn environment_and_emitter_sampling_write_the_cli_file() {
+    use restir::capi::*;
+    use std::ffi::CString;
+    use std::ptr;
+    let dir = scratch("environment");
+    // A textured emitter over a floor, open to the sky.
+    let scene = dir.join("one_texel.gltf");
+    run(Command::new(env!("CARGO_BIN_EXE_restir"))
+        .args(["generate", "--kind", "one-texel-emitter", "-o"])
+        .arg(&scene));
+    let map = dir.join("sky.exr");
+    write_env_map(&map);
+    let map_arg = map.to_str().unwrap();
+    let c_map = CString::new(map_arg).unwrap();
+    let background = [0.25f32, 0.5, 1.0];
+    type Change<'a> = Box<dyn Fn(&mut restir_render_settings) + 'a>;
+    // (name, the CLI's flags, the same in the C settings); the default last, after the others
+    // have changed the scene's lights.
+    let cases: [(&str, Vec<&str>, Change); 4] = [
+        (
+            "env",
+            vec![
+                "--env",
+                map_arg,
+                "--env-strength",
+                "0.5",
+                "--env-rotate",
+                "30",
+            ],
+            Box::new(|s| {
+                s.env = c_map.as_ptr();
+                s.env_strength = 0.5;
+                s.env_rotate_degrees = 30.0;
+            }),
+        ),
+        (
+            "background",
+            vec!["--background", "0.25,0.5,1"],
+            Box::new(|s| s.background = background.as_ptr()),
+        ),
+        (
+            "uniform",
+            vec!["--emitter-sampling", "uniform"],
+            Box::new(|s| {
+                s.emitter_sampling = restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_UNIFORM as u32
+            }),
+        ),
+        ("default", vec![], Box::new(|_| {})),
+    ];
+    let c_scene = CString::new(scene.to_str().unwrap()).unwrap();
+    let mut files = Vec::new();
+    // SAFETY: every pointer is live for the calls; handles are freed once.
+    unsafe {
+        let mut ctx = ptr::null_mut();
+        assert_eq!(restir_context_new(&mut ctx), restir_result::RESTIR_OK);
+        let mut handle = ptr::null_mut();
+        assert_eq!(
+            restir_scene_load_file(ctx, c_scene.as_ptr(), &mut handle),
+            restir_result::RESTIR_OK
+        );
+        for (name, flags, change) in &cases {
+            let cli = dir.join(format!("{name}-cli.exr"));
+            run(Command::new(env!("CARGO_BIN_EXE_restir"))
+                .arg("render")
+                .arg(&scene)
+                .arg("-o")
+                .arg(&cli)
+                .args([
+                    "--width", "32", "--height", "24", "--spp", "2", "--seed", "5",
+                ])
+                .args(flags));
+            let mut settings: restir_render_settings = std::mem::zeroed();
+            assert_eq!(
+                restir_render_settings_init(&mut settings, std::mem::size_of_val(&settings)),
+                restir_result::RESTIR_OK
+            );
+            (settings.width, settings.height, settings.spp, settings.seed) = (32, 24, 2, 5);
+            change(&mut settings);
+            let c_abi = dir.join(format!("{name}-c.exr"));
+            let out = CString::new(c_abi.to_str().unwrap()).unwrap();
+            let r =
+                restir_render_to_exr(ctx, handle, &settings, out.as_ptr(), None, ptr::null_mut());
+            let message = std::ffi::CStr::from_ptr(restir_context_last_error(ctx));
+            assert_eq!(r, restir_result::RESTIR_OK, "{name}: {message:?}");
+            assert_same_pixels(&format!("{name}: the C ABI vs the CLI"), &c_abi, &cli);
+            let bytes = std::fs::read(&c_abi).unwrap();
+            assert!(
+                bytes == std::fs::read(&cli).unwrap(),
+                "{name}: the C ABI and the CLI wrote different files"
+            );
+            files.push((*name, bytes));
+        }
+        restir_scene_free(handle);
+        restir_context_free(ctx);
+    }
+    let default = &files.last().unwrap().1;
+    for (name, bytes) in &files[..files.len() - 1] {
+        assert!(bytes != default, "{name} renders the default image");
+    }
+    std::fs::remove_dir_all(&dir).unwrap_or_default();
+}
+
 /// The examples, installed and built both ways, render the CLI's image; misuse is caught;
 /// valgrind finds nothing. One test so that the install and builds happen once.
 #[test]
@@ -352,8 +467,11 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
         &arrays_rust,
     );
 
-    // ReSTIR options and AOVs through the C ABI write the command line's file, byte for byte
-    // (colour and every layer), and print statistics of the iterations asked for.
+    // ReSTIR options, AOVs and an environment map through the C ABI write the command line's
+    // file, byte for byte (colour and every layer), and print statistics of the iterations
+    // asked for.
+    let env_map = dir.join("sky.exr");
+    write_env_map(&env_map);
     let options_cli = dir.join("restir_options-cli.exr");
     run(Command::new(env!("CARGO_BIN_EXE_restir"))
         .arg("render")
@@ -385,10 +503,17 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
             "talbot",
             "--aov",
             "albedo,normal,depth,m,w,gi.m",
-        ]));
+            "--env-strength",
+            "0.5",
+            "--env-rotate",
+            "30",
+        ])
+        .arg("--env")
+        .arg(&env_map));
     let options_c = dir.join("restir_options-cmake.exr");
     let stdout = run(Command::new(build.join("restir_options"))
         .arg(&scene)
+        .arg(&env_map)
         .arg(&options_c));
     assert!(
         stdout.starts_with(&format!("iterations 4 camera_samples {} ", 4 * 32 * 24)),
@@ -439,7 +564,11 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
     valgrind(
         &vg,
         &build.join("restir_options"),
-        &[scene.as_os_str(), vg.join("restir_options.exr").as_os_str()],
+        &[
+            scene.as_os_str(),
+            env_map.as_os_str(),
+            vg.join("restir_options.exr").as_os_str(),
+        ],
         0,
     );
     // A render's threads are joined before it returns, and the context's when it is freed: no

@@ -123,6 +123,30 @@ int main() {
     expect("settings_init from a newer header",
            restir_render_settings_init(&newer_settings, sizeof current + 8), RESTIR_UNSUPPORTED,
            nullptr, nullptr);
+    // The environment light and emitter sampling (version 4 of the settings).
+    const float sky[3] = {0.2f, 0.3f, 0.4f};
+    restir_render_settings lit = current;
+    const auto render_lit = [&] {
+        return restir_render_to_buffer(ctx, scene, &lit, rgba.data(), rgba.size(), nullptr,
+                                       nullptr);
+    };
+    lit.env = "sky.exr";
+    lit.background = sky;
+    expect("env and background", render_lit(), RESTIR_INVALID_ARGUMENT, ctx, "both set");
+    lit.env = "does-not-exist.hdr";
+    lit.background = nullptr;
+    expect("missing env map", render_lit(), RESTIR_IO_ERROR, ctx, "does-not-exist.hdr");
+    lit.env = nullptr;
+    lit.env_strength = 2.0f;
+    expect("env strength without a map", render_lit(), RESTIR_INVALID_ARGUMENT, ctx,
+           "settings.env is NULL");
+    lit = current;
+    lit.emitter_sampling = 5;
+    expect("unknown emitter sampling", render_lit(), RESTIR_INVALID_ARGUMENT, ctx,
+           "emitter_sampling 5");
+    lit.emitter_sampling = RESTIR_EMITTER_SAMPLING_UNIFORM;
+    lit.background = sky;
+    expect("a background with uniform emitter sampling", render_lit(), RESTIR_OK, ctx, "");
     restir_di_settings di;
     restir_di_settings_init(&di, sizeof di);
     di.m_cap = -1.0f;

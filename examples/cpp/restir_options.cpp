@@ -1,14 +1,16 @@
-// Renders a glTF scene with ReSTIR DI and GI (options set through restir_di_settings and
-// restir_gi_settings), asks for AOV layers, prints the render's statistics and each layer's
-// mean, and writes the image with its layers to an OpenEXR file. The command line
+// Renders a glTF scene lit by an environment map with ReSTIR DI and GI (options set through
+// restir_di_settings and restir_gi_settings), asks for AOV layers, prints the render's
+// statistics and each layer's mean, and writes the image with its layers to an OpenEXR file.
+// The command line
 //
 //   restir render SCENE -o OUT.exr --width 32 --height 24 --spp 4 --seed 3 --integrator restir
 //     --max-depth 4 --candidates 8 --bsdf-candidates 2 --radius 3 --gi-spatial-samples 3
 //     --gi-bias-correction talbot --aov albedo,normal,depth,m,w,gi.m
+//     --env ENV --env-strength 0.5 --env-rotate 30
 //
 // writes the same file.
 //
-//   restir_options SCENE.gltf OUT.exr
+//   restir_options SCENE.gltf ENV.exr|ENV.hdr OUT.exr
 
 #include <restir.h>
 
@@ -41,8 +43,8 @@ int fail(const char* what, restir_result r, const restir_context* ctx) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc != 3) {
-        std::fprintf(stderr, "usage: %s SCENE.gltf OUT.exr\n", argv[0]);
+    if (argc != 4) {
+        std::fprintf(stderr, "usage: %s SCENE.gltf ENV.exr|ENV.hdr OUT.exr\n", argv[0]);
         return 2;
     }
     restir_context* raw_ctx = nullptr;
@@ -75,6 +77,9 @@ int main(int argc, char** argv) {
     settings.restir_di = &di;
     settings.restir_gi = &gi;
     settings.aovs = "albedo,normal,depth,m,w,gi.m";
+    settings.env = argv[2];
+    settings.env_strength = 0.5f;
+    settings.env_rotate_degrees = 30.0f;
 
     restir_render_result* raw_result = nullptr;
     r = restir_render(ctx.get(), scene.get(), &settings, nullptr, nullptr, &raw_result);
@@ -117,7 +122,7 @@ int main(int argc, char** argv) {
         std::printf("\n");
     }
 
-    r = restir_render_result_write_exr(ctx.get(), result.get(), argv[2]);
+    r = restir_render_result_write_exr(ctx.get(), result.get(), argv[3]);
     if (r != RESTIR_OK) return fail("restir_render_result_write_exr", r, ctx.get());
     return 0;
 }

@@ -347,9 +347,29 @@ fn bad_hdr_files_are_errors_naming_the_problem() {
             "{name}: expected an error naming the file and `{needle}`, got {e:?}"
         );
     }
-    let missing = std::env::temp_dir().join("restir-env-missing.hdr");
-    let e = Environment::load(&missing, EnvironmentSettings::default()).expect_err("missing");
-    assert!(e.to_string().contains("restir-env-missing.hdr"), "{e}");
+    for name in ["restir-env-missing.hdr", "restir-env-missing.exr"] {
+        let missing = std::env::temp_dir().join(name);
+        let e = Environment::load(&missing, EnvironmentSettings::default()).expect_err("missing");
+        assert!(e.to_string().contains(name), "{e}");
+        assert!(
+            matches!(e, EnvironmentError::Io { .. }),
+            "{name}: a missing file is an I/O error, got {e:?}"
+        );
+        // The settings are checked before the file is opened.
+        let bad = EnvironmentSettings {
+            strength: f32::NAN,
+            ..EnvironmentSettings::default()
+        };
+        let e = Environment::load(&missing, bad).expect_err("bad strength");
+        assert!(matches!(e, EnvironmentError::Strength(_)), "{e:?}");
+    }
+    // A file that is there but not a map is not an I/O error.
+    let e = Environment::load(
+        &write("not_a_map.hdr", b"#?RADIANCE\n\nhello\n"),
+        Default::default(),
+    )
+    .expect_err("garbage");
+    assert!(matches!(e, EnvironmentError::File { .. }), "{e:?}");
     let e = Environment::load(&write("map.png", b"x"), EnvironmentSettings::default())
         .expect_err("unknown type")
         .to_string();

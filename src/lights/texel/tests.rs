@@ -182,6 +182,50 @@ fn powers_follow_the_covered_texels() {
     }
 }
 
+/// Switching a light set's emitter sampling gives the set built with it: the same powers,
+/// texel tables, samples and densities, there and back; the set keeps its environment.
+#[test]
+fn set_emitter_sampling_is_the_set_built_with_it() {
+    let mut texture = one_texel(8, 5, 2, 1.0);
+    texture.nearest = true;
+    let scene = textured_square(texture);
+    let same = |a: &LightSet, b: &LightSet, what: &str| {
+        assert_eq!(a.emitter_sampling(), b.emitter_sampling(), "{what}");
+        assert_eq!(a.powers(&scene), b.powers(&scene), "{what}");
+        assert_eq!(a.texel_stats(), b.texel_stats(), "{what}");
+        let mut rng = Rng::new(7, 0);
+        for _ in 0..64 {
+            let (l, u) = (
+                rng.next_u32() % 2,
+                Vec2::new(rng.next_f32(), rng.next_f32()),
+            );
+            let (sa, sb) = (a.sample_point(l, u), b.sample_point(l, u));
+            assert_eq!(sa, sb, "{what}: light {l}, u {u}");
+            if let Some(s) = sa {
+                assert_eq!(a.pdf_area(&s.point), b.pdf_area(&s.point), "{what}");
+            }
+        }
+    };
+    let texel = LightSet::new(&scene);
+    let uniform = LightSet::with_emitter_sampling(&scene, EmitterSampling::Uniform);
+    let mut switched = texel.clone();
+    switched.set_emitter_sampling(&scene, EmitterSampling::Uniform);
+    same(&switched, &uniform, "texel to uniform");
+    switched.set_emitter_sampling(&scene, EmitterSampling::Texel);
+    same(&switched, &texel, "and back");
+    // Negative control: the two samplings differ on this emitter.
+    assert_ne!(texel.powers(&scene), uniform.powers(&scene));
+
+    let env = crate::lights::Environment::constant(Vec3::ONE).expect("sky");
+    switched.set_environment(&scene, Some(env));
+    switched.set_emitter_sampling(&scene, EmitterSampling::Uniform);
+    assert_eq!(
+        switched.environment_light(),
+        Some(2),
+        "the environment stays"
+    );
+}
+
 /// Instances of one textured mesh share its tables (the density in barycentric space is the
 /// instances'); a huge footprint is capped at MAX_CELLS_PER_SIDE; an untextured scene has no
 /// table and its emitters keep the uniform density.
