@@ -498,11 +498,8 @@ pub(super) unsafe fn render_settings(
         // SAFETY: non-null and nul-terminated by the caller's contract.
         Some(unsafe { c_str_arg(s.camera, "settings.camera") }?)
     };
-    let camera = {
-        let world_scene = &scene.world().scene;
-        select_camera(&world_scene.cameras, wanted, &world_scene.bounds())
-            .map_err(|e| CapiError::InvalidArgument(e.to_string()))?
-    };
+    let camera = select_camera(&scene.scene().cameras, wanted, &scene.scene().bounds())
+        .map_err(|e| CapiError::InvalidArgument(e.to_string()))?;
     let aovs: AovSet = if s.aovs.is_null() {
         AovSet::EMPTY
     } else {
@@ -576,15 +573,12 @@ pub(super) unsafe fn render_output(
     let _scene_busy = BusyGuard::acquire(&scene.rendering, "scene")?;
     let out = ctx
         .with_pool(rs.threads, |pool| {
-            // The lights this render asks for, set while no other render of the scene can run
-            // (it is marked busy); the texel tables are built on the render threads.
-            {
-                let mut guard = scene.world_mut();
-                let world: &mut World = &mut guard;
-                pool.install(|| world.set_emitter_sampling(emitter_sampling));
-                world.set_environment(environment);
-            }
-            integrators::render_on(pool, &scene.world(), &rs, &mut |p| match progress {
+            // The lights this render asks for (the texel tables built on the render threads).
+            let mut guard = scene.lock_world();
+            let world: &mut World = &mut guard;
+            pool.install(|| world.set_emitter_sampling(emitter_sampling));
+            world.set_environment(environment);
+            integrators::render_on(pool, world, &rs, &mut |p| match progress {
                 None => true,
                 // SAFETY: the caller passed a callback valid with `user`.
                 Some(f) => (unsafe { f(user, p.fraction as f32) }) == 0,

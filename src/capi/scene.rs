@@ -4,7 +4,7 @@
 use std::ffi::c_char;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
-use std::sync::{PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use glam::{Affine3A, Mat4, Vec3, Vec4};
 
@@ -21,10 +21,12 @@ use crate::world::World;
 /// `restir_scene_load_file`, `restir_scene_load_memory` or `restir_scene_from_arrays`; free
 /// with `restir_scene_free`.
 pub struct restir_scene {
-    /// The world (scene, lights, acceleration structure). Written only by a render, which sets
-    /// the lights its settings ask for (the environment, the emitter sampling) before it
-    /// starts; read by the render and by queries.
-    world: RwLock<World>,
+    /// The world (scene, lights, acceleration structure), locked only by a render (which holds
+    /// the `rendering` flag): it sets the lights its settings ask for (the environment, the
+    /// emitter sampling), then renders.
+    world: Mutex<World>,
+    /// The world's scene, for what needs no lights (camera selection, counts) without the lock.
+    scene: Arc<Scene>,
     /// Warnings of the loader, one line each.
     pub(super) warnings: Vec<String>,
     /// Set while a render of this scene runs.
@@ -42,22 +44,23 @@ impl restir_scene {
             .map_err(|e| CapiError::Scene(e.to_string()))?;
         drop(pool);
         Ok(Box::into_raw(Box::new(restir_scene {
-            world: RwLock::new(world),
+            scene: Arc::clone(&world.scene),
+            world: Mutex::new(world),
             warnings,
             rendering: AtomicBool::new(false),
         })))
     }
 
-    /// The world, for reading.
-    pub(super) fn world(&self) -> RwLockReadGuard<'_, World> {
-        // A poisoned lock only means a panic happened while it was held: the world is whole
-        // (its setters replace fields in one assignment).
-        self.world.read().unwrap_or_else(PoisonError::into_inner)
+    /// The scene as loaded.
+    pub(super) fn scene(&self) -> &Scene {
+        &self.scene
     }
 
-    /// The world, for changing its lights between renders.
-    pub(super) fn world_mut(&self) -> RwLockWriteGuard<'_, World> {
-        self.world.write().unwrap_or_else(PoisonError::into_inner)
+    /// The world, for a render (which sets its lights first).
+    pub(super) fn lock_world(&self) -> MutexGuard<'_, World> {
+        // A poisoned lock only means a panic happened while it was held: the world is whole
+        // (its setters replace fields in one assignment).
+        self.world.lock().unwrap_or_else(PoisonError::into_inner)
     }
 }
 
@@ -204,7 +207,7 @@ pub unsafe extern "C" fn restir_scene_warning_count(scene: *const restir_scene) 
 pub unsafe extern "C" fn restir_scene_triangle_count(scene: *const restir_scene) -> usize {
     // SAFETY: NULL or live by the caller's contract.
     match unsafe { scene.as_ref() } {
-        Some(s) => super::boundary_infallible(0, || s.world().scene.world_triangle_count()),
+        Some(s) => super::boundary_infallible(0, || s.scene().world_triangle_count()),
         None => 0,
     }
 }
