@@ -224,10 +224,14 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
 }
 
 fn check_scene(name: &str, scene: Scene) {
-    let r = reference(scene, REF_SPP);
+    check_against(name, &reference(scene, REF_SPP));
+}
+
+/// Every configuration of [`unbiased_configs`] against `r` (and the biased 1/M mode, reported).
+fn check_against(name: &str, r: &Reference) {
     let mut failures = Vec::new();
     for (label, rs, iterations) in unbiased_configs() {
-        let (worst, rel, f) = compare(&r, &rs, iterations, MisFault::None);
+        let (worst, rel, f) = compare(r, &rs, iterations, MisFault::None);
         println!(
             "{name} / {label}: relative error {:+.3}%, worst |z| {worst:.2}",
             100.0 * rel
@@ -238,7 +242,7 @@ fn check_scene(name: &str, scene: Scene) {
         bias_correction: BiasCorrection::None,
         ..RestirDiSettings::default()
     };
-    let (worst, rel, _) = compare(&r, &none, ITERATIONS, MisFault::None);
+    let (worst, rel, _) = compare(r, &none, ITERATIONS, MisFault::None);
     println!(
         "{name} / none (1/M, biased): relative error {:+.3}%, worst |z| {worst:.2}",
         100.0 * rel
@@ -402,6 +406,58 @@ fn converges_to_the_path_tracer_with_hard_shadows() {
 #[test]
 fn converges_to_the_path_tracer_on_glossy_surfaces() {
     check_scene("glossy", generate::glossy());
+}
+
+/// The reference of `scene` by a path tracer whose light points are drawn uniformly over each
+/// emitter's area (`EmitterSampling::Uniform`): it shares no code with the texel sampling
+/// (docs/restir.md §16) of the world the ReSTIR runs use, the default one.
+fn reference_by_area(scene: Scene, spp: u32) -> Reference {
+    use crate::lights::{EmitterSampling, LightSet};
+    let mut world = World::new(scene.clone()).expect("world");
+    world.lights = LightSet::with_emitter_sampling(&world.scene, EmitterSampling::Uniform);
+    let camera = scene.cameras[0].clone();
+    let path = PathSettings {
+        max_depth: 1,
+        ..PathSettings::default()
+    };
+    let mut r = convergence::reference_in(
+        world,
+        scene.clone(),
+        vec![camera],
+        spp,
+        path,
+        Layer::Radiance,
+    );
+    r.world = World::new(scene).expect("world");
+    r
+}
+
+/// A checker-textured emitter (white and blue texels) over a floor: ReSTIR DI with its light
+/// points drawn by texel, through every configuration of [`unbiased_configs`], agrees with a
+/// path tracer that draws them by area (four times the usual samples: every configuration is
+/// compared with this one reference). Negative control: the defaults' runs against the
+/// reference of an emitter 1% dimmer fail.
+#[test]
+fn converges_to_the_path_tracer_with_a_textured_emitter() {
+    let scene = generate::textured_emitter();
+    let r = reference_by_area(scene.clone(), 4 * REF_SPP);
+    check_against("textured_emitter", &r);
+
+    let mut dimmer = scene;
+    for m in &mut dimmer.materials {
+        m.emissive *= 0.99;
+    }
+    let wrong = reference_by_area(dimmer, 4 * REF_SPP);
+    let runs = restir_runs(&r, &RestirDiSettings::default(), ITERATIONS, MisFault::None);
+    let (worst, rel, failures) = compare_runs(&wrong, &runs, true, MAX_REL_SE);
+    println!(
+        "defaults against an emitter 1% dimmer: relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
+    );
+    assert!(
+        !failures.is_empty(),
+        "a 1% brighter emitter went unnoticed (worst |z| = {worst:.2}, expected ≥ {Z_LIMIT})"
+    );
 }
 
 #[test]
