@@ -86,7 +86,7 @@ use super::iteration::View;
 use super::reuse::frame::{Reservoirs, Surfaces};
 use super::reuse::ReuseParams;
 use light_tiles::LightTiles;
-use visibility::{CacheEntry, CachePolicy};
+use visibility::{CachePolicy, VisibilityCache};
 
 pub use settings::{RestirDiError, RestirDiSettings};
 pub use shift::{DiReservoir, DiSample};
@@ -106,7 +106,7 @@ pub struct RestirDi<'w> {
     reuse: ReuseParams,
     sampler: Box<dyn LightSampler>,
     reservoirs: Reservoirs<DiSample>,
-    cache: Vec<CacheEntry>,
+    cache: VisibilityCache,
     tiles: LightTiles,
     stats: RestirDiStats,
 }
@@ -123,7 +123,7 @@ impl<'w> RestirDi<'w> {
             settings,
             sampler,
             reservoirs: Reservoirs::default(),
-            cache: Vec::new(),
+            cache: VisibilityCache::default(),
             tiles: LightTiles::default(),
             stats: RestirDiStats::default(),
         })
@@ -163,7 +163,6 @@ impl<'w> RestirDi<'w> {
 
     fn cache_policy(&self, iteration: u32) -> CachePolicy {
         CachePolicy {
-            enabled: self.settings.visibility_cache,
             iteration,
             max_age: self.settings.visibility_cache_max_age,
             max_offset: self.settings.visibility_cache_max_offset,
@@ -183,7 +182,7 @@ impl<'w> RestirDi<'w> {
             .reservoirs
             .reset_without_history(surfaces, pixels, self.settings.temporal)
         {
-            self.cache = vec![CacheEntry::default(); pixels];
+            self.cache.reset(pixels, self.settings.visibility_cache);
         }
         let rays_before = self.stats.rays();
         let (world, settings, reuse) = (self.world, &self.settings, &self.reuse);

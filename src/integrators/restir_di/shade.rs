@@ -10,7 +10,9 @@ use crate::integrators::gbuffer::GBufferTexel;
 use crate::world::World;
 
 use super::shift::DiReservoir;
-use super::visibility::{visible_at_pixel, CacheEntry, CachePolicy, VisibilityCounters};
+use super::visibility::{
+    visible_at_pixel, CacheEntry, CachePolicy, VisibilityCache, VisibilityCounters,
+};
 use crate::integrators::domain::Domain;
 
 /// Stage 6 over the image: every pixel's estimate (emission seen by the camera and direct
@@ -22,19 +24,21 @@ pub(crate) fn pass(
     gbuffer: &[GBufferTexel],
     domains: &[Option<Domain>],
     reservoirs: &[DiReservoir],
-    cache: &mut [CacheEntry],
+    cache: &mut VisibilityCache,
     policy: &CachePolicy,
     direct: &mut [Vec3],
 ) -> VisibilityCounters {
     let width = width as usize;
+    let rows = direct.len() / width.max(1);
     direct
         .par_chunks_mut(width)
-        .zip(cache.par_chunks_mut(width))
+        .zip(cache.rows_mut(width, rows))
         .enumerate()
-        .map(|(y, (row, cache_row))| {
+        .map(|(y, (row, mut cache_row))| {
             let mut vis = VisibilityCounters::default();
-            for (x, (out, cache)) in row.iter_mut().zip(cache_row).enumerate() {
+            for (x, out) in row.iter_mut().enumerate() {
                 let pixel = y * width + x;
+                let cache = cache_row.as_deref_mut().map(|c| &mut c[x]);
                 let domain = domains[pixel].as_ref();
                 let r = &reservoirs[pixel];
                 *out = shade(world, &gbuffer[pixel], domain, r, cache, policy, &mut vis);
@@ -50,7 +54,7 @@ pub(crate) fn shade(
     texel: &GBufferTexel,
     domain: Option<&Domain>,
     r: &DiReservoir,
-    cache: &mut CacheEntry,
+    cache: Option<&mut CacheEntry>,
     policy: &CachePolicy,
     counters: &mut VisibilityCounters,
 ) -> Vec3 {

@@ -9,6 +9,7 @@
 //! slightly; the ReSTIR tests measure that bias. It is therefore off by default.
 
 use glam::{Vec2, Vec3};
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 use crate::integrators::gbuffer::GBufferTexel;
@@ -28,18 +29,20 @@ pub(crate) fn pass(
     gbuffer: &[GBufferTexel],
     domains: &[Option<Domain>],
     reservoirs: &mut [DiReservoir],
-    cache: &mut [CacheEntry],
+    cache: &mut VisibilityCache,
     policy: &CachePolicy,
 ) -> VisibilityCounters {
     let width = width as usize;
+    let rows = reservoirs.len() / width.max(1);
     reservoirs
         .par_chunks_mut(width)
-        .zip(cache.par_chunks_mut(width))
+        .zip(cache.rows_mut(width, rows))
         .enumerate()
-        .map(|(y, (row, cache_row))| {
+        .map(|(y, (row, mut cache_row))| {
             let mut vis = VisibilityCounters::default();
-            for (x, (r, cache)) in row.iter_mut().zip(cache_row.iter_mut()).enumerate() {
+            for (x, r) in row.iter_mut().enumerate() {
                 let pixel = y * width + x;
+                let cache = cache_row.as_deref_mut().map(|c| &mut c[x]);
                 let Some(domain) = &domains[pixel] else {
                     continue;
                 };
@@ -80,11 +83,38 @@ pub(crate) struct CacheEntry {
     pub visible: bool,
 }
 
-/// How the cache may be used this iteration.
+/// The visibility cache: an entry per pixel while it is enabled, and none otherwise (so that
+/// renders without it do not hold its 36 bytes per pixel).
+#[derive(Debug, Default)]
+pub(crate) struct VisibilityCache {
+    entries: Vec<CacheEntry>,
+}
+
+impl VisibilityCache {
+    /// Empties the cache, with an entry for each of `pixels` pixels when `enabled`.
+    pub fn reset(&mut self, pixels: usize, enabled: bool) {
+        self.entries = vec![CacheEntry::default(); if enabled { pixels } else { 0 }];
+    }
+
+    /// The entries in rows of `width`, for each of the image's `rows` rows: `None` for every
+    /// row when the cache is off.
+    pub fn rows_mut(
+        &mut self,
+        width: usize,
+        rows: usize,
+    ) -> impl IndexedParallelIterator<Item = Option<&mut [CacheEntry]>> {
+        if self.entries.is_empty() {
+            Either::Left((0..rows).into_par_iter().map(|_| None))
+        } else {
+            debug_assert_eq!(self.entries.len(), width * rows);
+            Either::Right(self.entries.par_chunks_mut(width).map(Some))
+        }
+    }
+}
+
+/// How the cache may be used this iteration (when there is one).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct CachePolicy {
-    /// Whether the cache is used at all.
-    pub enabled: bool,
     /// The current iteration.
     pub iteration: u32,
     /// Oldest usable entry, in iterations.
@@ -120,22 +150,23 @@ pub(crate) fn visible_at_pixel(
     depth: f32,
     y: &LightPoint,
     c: &Contribution,
-    cache: &mut CacheEntry,
+    cache: Option<&mut CacheEntry>,
     policy: &CachePolicy,
     counters: &mut VisibilityCounters,
 ) -> bool {
-    if policy.enabled
-        && cache.valid
-        && same_point(y, cache.light, cache.bary)
-        && policy.iteration.wrapping_sub(cache.iteration) <= policy.max_age
-        && cache.p.distance(domain.p) <= policy.max_offset * depth
-    {
-        counters.saved += 1;
-        return cache.visible;
+    if let Some(cache) = &cache {
+        if cache.valid
+            && same_point(y, cache.light, cache.bary)
+            && policy.iteration.wrapping_sub(cache.iteration) <= policy.max_age
+            && cache.p.distance(domain.p) <= policy.max_offset * depth
+        {
+            counters.saved += 1;
+            return cache.visible;
+        }
     }
     counters.rays += 1;
     let visible = domain.visible(world, y, c);
-    if policy.enabled {
+    if let Some(cache) = cache {
         *cache = CacheEntry {
             valid: true,
             light: y.light,
