@@ -1,9 +1,10 @@
 //! Rendering through the C ABI: the versioned settings struct, rendering into a caller's RGBA
 //! float buffer or to an EXR file, and the progress callback.
 //!
-//! The settings map onto `RenderSettings` exactly as the `restir render` command line does
-//! (same defaults, same camera selection), so the same scene, size, samples and seed give the
-//! same image bit for bit.
+//! The settings map onto `RenderSettings` and the scene's lights (environment, emitter
+//! sampling) exactly as the `restir render` command line does (same defaults, same checks,
+//! same camera selection), so the same scene, size, samples and seed give the same image bit
+//! for bit. Each render sets the scene's lights to its own settings before it starts.
 
 use std::ffi::{c_char, c_float, c_int, c_void};
 use std::path::Path;
