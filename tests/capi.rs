@@ -68,6 +68,18 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `restir render SCENE -o OUT` at 32x24 with `spp` samples, seed `seed` and `flags`.
+fn cli_render(scene: &Path, out: &Path, spp: u32, seed: u32, flags: &[&str]) -> String {
+    run(Command::new(env!("CARGO_BIN_EXE_restir"))
+        .arg("render")
+        .arg(scene)
+        .arg("-o")
+        .arg(out)
+        .args(["--width", "32", "--height", "24"])
+        .args(["--spp", &spp.to_string(), "--seed", &seed.to_string()])
+        .args(flags))
+}
+
 /// The cargo target directory this test runs from (`<target>/<profile>/deps/capi-*`).
 fn target_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("the test knows its path");
@@ -309,15 +321,7 @@ fn environment_and_emitter_sampling_write_the_cli_file() {
         );
         for (name, flags, change) in &cases {
             let cli = dir.join(format!("{name}-cli.exr"));
-            run(Command::new(env!("CARGO_BIN_EXE_restir"))
-                .arg("render")
-                .arg(&scene)
-                .arg("-o")
-                .arg(&cli)
-                .args([
-                    "--width", "32", "--height", "24", "--spp", "2", "--seed", "5",
-                ])
-                .args(flags));
+            cli_render(&scene, &cli, 2, 5, flags);
             let mut settings: restir_render_settings = std::mem::zeroed();
             assert_eq!(
                 restir_render_settings_init(&mut settings, std::mem::size_of_val(&settings)),
@@ -412,14 +416,7 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
     // The CLI's image of the same scene, size, samples and seed.
     let scene = root.join("scenes/cornell_box.gltf");
     let cli = dir.join("cli.exr");
-    run(Command::new(env!("CARGO_BIN_EXE_restir"))
-        .arg("render")
-        .arg(&scene)
-        .arg("-o")
-        .arg(&cli)
-        .args([
-            "--width", "32", "--height", "24", "--spp", "2", "--seed", "7",
-        ]));
+    cli_render(&scene, &cli, 2, 7, &[]);
     for (how, bin) in [("cmake", &build), ("pkg-config", &pkg)] {
         let out = dir.join(format!("render_gltf-{how}.exr"));
         run(Command::new(bin.join("render_gltf"))
@@ -473,20 +470,13 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
     let env_map = dir.join("sky.exr");
     write_env_map(&env_map);
     let options_cli = dir.join("restir_options-cli.exr");
-    run(Command::new(env!("CARGO_BIN_EXE_restir"))
-        .arg("render")
-        .arg(&scene)
-        .arg("-o")
-        .arg(&options_cli)
-        .args([
-            "--width",
-            "32",
-            "--height",
-            "24",
-            "--spp",
-            "4",
-            "--seed",
-            "3",
+    let env_arg = env_map.to_str().unwrap();
+    cli_render(
+        &scene,
+        &options_cli,
+        4,
+        3,
+        &[
             "--integrator",
             "restir",
             "--max-depth",
@@ -507,9 +497,10 @@ fn cpp_examples_build_both_ways_and_match_the_cli() {
             "0.5",
             "--env-rotate",
             "30",
-        ])
-        .arg("--env")
-        .arg(&env_map));
+            "--env",
+            env_arg,
+        ],
+    );
     let options_c = dir.join("restir_options-cmake.exr");
     let stdout = run(Command::new(build.join("restir_options"))
         .arg(&scene)
