@@ -12,6 +12,7 @@
 //! [`MAX_REL_SE`] on the frame, so that a 1% bias is at least 4.5 σ away and is caught.
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::film::{AovSet, Image};
 use crate::integrators::iteration::View;
@@ -268,4 +269,28 @@ pub fn compare_runs(
         }
     }
     (worst, frame_rel, failures)
+}
+
+/// Mean and standard error over `runs` independent renders (seeds 0, 1, ...) of `iterations`
+/// each of the frame's mean luminance.
+pub fn frame_means(
+    world: &World,
+    scene: &Scene,
+    integrator: IntegratorSettings,
+    iterations: u32,
+    runs: u64,
+) -> (f64, f64) {
+    let means: Vec<f64> = (0..runs)
+        .into_par_iter()
+        .map(|seed| {
+            let s = settings_for(scene, integrator.clone(), iterations, seed);
+            let image = render(world, &s, &mut |_| true).expect("render").image;
+            let l = Layer::Radiance.luminance(&image);
+            l.iter().sum::<f64>() / l.len() as f64
+        })
+        .collect();
+    let n = means.len() as f64;
+    let mean = means.iter().sum::<f64>() / n;
+    let se = (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    (mean, se)
 }

@@ -7,7 +7,8 @@ use rayon::prelude::*;
 
 use crate::embree::Ray;
 use crate::integrators::convergence::{
-    compare_runs, reference_in, settings_for, Layer, Reference, MAX_REL_SE, REF_SPP, Z_LIMIT,
+    compare_runs, frame_means, reference_in, settings_for, Layer, Reference, MAX_REL_SE, REF_SPP,
+    Z_LIMIT,
 };
 use crate::integrators::path::tests::{assert_agrees, estimate, lambert, one_instance, quad};
 use crate::integrators::render::RestirSettings;
@@ -115,28 +116,6 @@ fn furnace_path_tracer_sees_albedo_times_sky() {
     }
 }
 
-/// Mean and standard error over `runs` independent renders of the frame's mean luminance.
-fn frame_means(
-    world: &World,
-    scene: &Scene,
-    integrator: IntegratorSettings,
-    runs: u64,
-) -> (f64, f64) {
-    let means: Vec<f64> = (0..runs)
-        .into_par_iter()
-        .map(|seed| {
-            let s = settings_for(scene, integrator.clone(), ITERATIONS, seed);
-            let image = render(world, &s, &mut |_| true).expect("render").image;
-            let l = Layer::Radiance.luminance(&image);
-            l.iter().sum::<f64>() / l.len() as f64
-        })
-        .collect();
-    let n = means.len() as f64;
-    let mean = means.iter().sum::<f64>() / n;
-    let se = (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
-    (mean, se)
-}
-
 /// The furnace for ReSTIR DI (its direct light is all the light there is) and `restir` (DI and
 /// GI at max depth 3: GI's sample points never see the sphere, so it adds exactly 0): the frame,
 /// all on the sphere, averages ρ. 128 runs of 4 iterations; the standard error must be below
@@ -171,7 +150,7 @@ fn furnace_restir_sees_albedo_times_sky() {
     ];
     let expected = RHO as f64;
     for (label, integrator) in configs {
-        let (mean, se) = frame_means(&world, &scene, integrator, 128);
+        let (mean, se) = frame_means(&world, &scene, integrator, ITERATIONS, 128);
         println!("furnace / {label}: {mean:.5} ± {se:.2e} (expected {expected})");
         assert!(se < 0.0025 * expected, "{label}: too noisy: se {se}");
         let z = (mean - expected) / se;

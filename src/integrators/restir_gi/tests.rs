@@ -507,22 +507,11 @@ fn furnace_matches_its_closed_form() {
             radius: 3.0,
             ..RestirGiSettings::default()
         };
-        let means: Vec<f64> = (0..64u64)
-            .into_par_iter()
-            .map(|seed| {
-                let integrator = IntegratorSettings::Restir(RestirSettings {
-                    di: RestirDiSettings::default(),
-                    gi: gi.clone(),
-                });
-                let s = settings_for(&scene, integrator, ITERATIONS, seed);
-                let image = render(&world, &s, &mut |_| true).expect("render").image;
-                let l = Layer::Radiance.luminance(&image);
-                l.iter().sum::<f64>() / l.len() as f64
-            })
-            .collect();
-        let n = means.len() as f64;
-        let mean = means.iter().sum::<f64>() / n;
-        let se = (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+        let integrator = IntegratorSettings::Restir(RestirSettings {
+            di: RestirDiSettings::default(),
+            gi,
+        });
+        let (mean, se) = convergence::frame_means(&world, &scene, integrator, ITERATIONS, 64);
         assert!(se < 0.0025 * expected, "too noisy: se {se}");
         let z = (mean - expected) / se;
         assert!(
