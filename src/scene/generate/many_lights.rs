@@ -5,8 +5,8 @@ use std::f32::consts::{PI, TAU};
 use glam::{Vec2, Vec3};
 
 use super::{
-    add_mesh, add_static, diffuse, look_at, place, uniform_in, unit_cube, EmitterPalette, GrownBox,
-    MeshBuilder, OrientedBox,
+    add_mesh, add_static, diffuse, look_at, place, triangle_around, uniform_in, unit_cube,
+    EmitterPalette, GrownBox, MeshBuilder, OrientedBox,
 };
 use crate::sampling::Rng;
 use crate::scene::Scene;
@@ -122,15 +122,7 @@ pub fn many_lights(emissive_triangles: usize, seed: u64) -> Scene {
         let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
         let phi = TAU * rng.next_f32();
         let normal = Vec3::new(sin_theta * phi.cos(), cos_theta, sin_theta * phi.sin());
-        let (t, _) = normal.any_orthonormal_pair();
-        let b = normal.cross(t);
-        let alpha = TAU * rng.next_f32();
-        let mut corners = [Vec3::ZERO; 3];
-        for (k, corner) in corners.iter_mut().enumerate() {
-            let angle = alpha + TAU * k as f32 / 3.0;
-            let r = radius * (0.6 + 0.4 * rng.next_f32());
-            *corner = center + r * (angle.cos() * t + angle.sin() * b);
-        }
+        let corners = triangle_around(center, normal, radius, &mut rng);
         let (material, level) = palette.pick(&mut rng);
         let area = 0.5
             * (corners[1] - corners[0])

@@ -480,6 +480,21 @@ pub fn test_scenes() -> Vec<(&'static str, Scene)> {
     ]
 }
 
+/// A triangle around `center` in the plane of `normal`, its corners at 0.6–1 × `radius`, wound
+/// counter-clockwise seen from `normal`'s side.
+fn triangle_around(center: Vec3, normal: Vec3, radius: f32, rng: &mut Rng) -> [Vec3; 3] {
+    let (t, _) = normal.any_orthonormal_pair();
+    let b = normal.cross(t);
+    let alpha = TAU * rng.next_f32();
+    let mut corners = [Vec3::ZERO; 3];
+    for (k, corner) in corners.iter_mut().enumerate() {
+        let angle = alpha + TAU * k as f32 / 3.0;
+        let r = radius * (0.6 + 0.4 * rng.next_f32());
+        *corner = center + r * (angle.cos() * t + angle.sin() * b);
+    }
+    corners
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,9 @@ use std::f32::consts::{PI, TAU};
 
 use glam::{Affine3A, Vec3};
 
-use super::{add_mesh, diffuse, look_at, place, uniform_in, EmitterPalette, MeshBuilder};
+use super::{
+    add_mesh, diffuse, look_at, place, triangle_around, uniform_in, EmitterPalette, MeshBuilder,
+};
 use crate::sampling::Rng;
 use crate::scene::{Mesh, Scene};
 
@@ -180,21 +182,6 @@ fn tile(
 fn cone_direction(cos_theta: f32, phi: f32) -> Vec3 {
     let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
     Vec3::new(sin_theta * phi.cos(), cos_theta, sin_theta * phi.sin())
-}
-
-/// A triangle around `center` in the plane of `normal`, its corners at 0.6–1 × `radius`, wound
-/// counter-clockwise seen from `normal`'s side.
-fn triangle_around(center: Vec3, normal: Vec3, radius: f32, rng: &mut Rng) -> [Vec3; 3] {
-    let (t, _) = normal.any_orthonormal_pair();
-    let b = normal.cross(t);
-    let alpha = TAU * rng.next_f32();
-    let mut corners = [Vec3::ZERO; 3];
-    for (k, corner) in corners.iter_mut().enumerate() {
-        let angle = alpha + TAU * k as f32 / 3.0;
-        let r = radius * (0.6 + 0.4 * rng.next_f32());
-        *corner = center + r * (angle.cos() * t + angle.sin() * b);
-    }
-    corners
 }
 
 #[cfg(test)]
