@@ -153,14 +153,17 @@ fn checker_texture() -> Texture {
     let texels = (0..size * size)
         .map(|i| if (i % size + i / size) % 2 == 0 { a } else { b })
         .collect();
+    clamped_nearest("checker", size, texels)
+}
+
+/// A `size × size` texture of `texels` clamped at its edges, nearest-filtered (each texel a
+/// sharp square).
+fn clamped_nearest(name: &str, size: u32, texels: Vec<Vec4>) -> Texture {
     Texture {
-        name: "checker".to_string(),
-        width: size,
-        height: size,
-        texels,
         wrap_s: WrapMode::ClampToEdge,
         wrap_t: WrapMode::ClampToEdge,
         nearest: true,
+        ..Texture::new(name, size, size, texels).expect("size × size texels")
     }
 }
 
@@ -184,16 +187,11 @@ pub fn one_texel_emitter() -> Scene {
             }
         })
         .collect();
-    let texture = Texture {
-        name: "one_texel".to_string(),
-        width: size,
-        height: size,
-        texels,
-        wrap_s: WrapMode::ClampToEdge,
-        wrap_t: WrapMode::ClampToEdge,
-        nearest: true,
-    };
-    emitter_over_floor(texture, "one_texel_light", 100.0)
+    emitter_over_floor(
+        clamped_nearest("one_texel", size, texels),
+        "one_texel_light",
+        100.0,
+    )
 }
 
 /// The scene of [`textured_emitter`] with `texture` as the emissive texture and `radiance` as
