@@ -131,6 +131,18 @@ pub fn interpolate_uvs(mesh: &Mesh, prim: u32, bary: Vec2) -> [Vec2; 2] {
     uvs
 }
 
+/// The most triangles that placing every instance of one mesh in world space may copy: up to
+/// this, a mesh is placed in the top-level acceleration structure once per instance instead of
+/// being instanced (one structure over the world instead of one per instance, which rays cross
+/// faster); beyond it, only a mesh used once is.
+const PLACED_TRIANGLES: usize = 1 << 16;
+
+/// Whether the instances of `mesh` (`uses` of them) are placed in world space rather than
+/// instanced ([`PLACED_TRIANGLES`]).
+fn placed_in_world(mesh: &Mesh, uses: usize) -> bool {
+    uses == 1 || mesh.indices.len().saturating_mul(uses) <= PLACED_TRIANGLES
+}
+
 /// True when some triangle of `mesh` has a material whose entry in `alpha` (one per material:
 /// has an alpha mode) is set: its hits need the alpha test.
 fn mesh_has_alpha(alpha: &[bool], mesh: &Mesh) -> bool {
@@ -165,20 +177,42 @@ impl World {
             .map(|m| m.alpha_mode.has_alpha())
             .collect();
         let any_alpha = alpha.iter().any(|&a| a);
-        let mut ids = Vec::with_capacity(scene.meshes.len());
-        for (index, mesh) in scene.meshes.iter().enumerate() {
-            let filter: Option<Box<dyn HitFilter>> = (any_alpha && mesh_has_alpha(&alpha, mesh))
-                .then(|| -> Box<dyn HitFilter> {
+        let mut uses = vec![0usize; scene.meshes.len()];
+        for inst in &scene.instances {
+            uses[inst.mesh as usize] += 1;
+        }
+        let filter_of = |index: usize| -> Option<Box<dyn HitFilter>> {
+            (any_alpha && mesh_has_alpha(&alpha, &scene.meshes[index])).then(
+                || -> Box<dyn HitFilter> {
                     Box::new(AlphaFilter {
                         scene: Arc::clone(&scene),
                         mesh: index,
                     })
-                });
-            ids.push(builder.add_mesh(&mesh.positions, &mesh.indices, filter)?);
+                },
+            )
+        };
+        let mut ids = Vec::with_capacity(scene.meshes.len());
+        for (index, mesh) in scene.meshes.iter().enumerate() {
+            ids.push(if placed_in_world(mesh, uses[index]) {
+                None
+            } else {
+                Some(builder.add_mesh(&mesh.positions, &mesh.indices, filter_of(index))?)
+            });
         }
         let mut frames = Vec::with_capacity(scene.instances.len());
         for inst in &scene.instances {
-            builder.add_instance(ids[inst.mesh as usize], &inst.world_from_object)?;
+            let mesh = &scene.meshes[inst.mesh as usize];
+            match ids[inst.mesh as usize] {
+                Some(id) => builder.add_instance(id, &inst.world_from_object)?,
+                None => {
+                    let world: Vec<Vec3> = mesh
+                        .positions
+                        .iter()
+                        .map(|&p| inst.world_from_object.transform_point3(p))
+                        .collect();
+                    builder.add_placed_mesh(&world, &mesh.indices, filter_of(inst.mesh as usize))?
+                }
+            };
             let linear = Mat3::from(inst.world_from_object.matrix3);
             frames.push(InstanceFrame {
                 normal_from_object: linear.inverse().transpose(),

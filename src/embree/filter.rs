@@ -125,7 +125,7 @@ pub(super) unsafe extern "C" fn filter_hits(args: *const sys::RTCFilterFunctionN
                 f32::from_bits(lane(hit, n, 3, i)),
                 f32::from_bits(lane(hit, n, 4, i)),
                 lane(hit, n, 5, i),
-                lane(hit, n, 7, i),
+                super::hit_instance(lane(hit, n, 7, i), lane(hit, n, 6, i)),
             )
         };
         let candidate = CandidateHit {

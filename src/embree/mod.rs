@@ -3,9 +3,11 @@
 //! leaves this module.
 //!
 //! Shape of the API (after embree-rs / embree4-rs, with the handles checked and errors reported):
-//! [`Device`] → [`SceneBuilder`] (meshes are built once, each as its own Embree scene, and placed
-//! by instances) → [`SceneBuilder::commit`] → [`TraceScene`], the only type that traces, and the
-//! only one that is `Sync`. Hits name the instance and the triangle; the caller owns the geometry.
+//! [`Device`] → [`SceneBuilder`] (a mesh is built once as its own Embree scene and placed by
+//! instances, or given in world space and placed in the top-level scene directly) →
+//! [`SceneBuilder::commit`] → [`TraceScene`], the only type that traces, and the only one that is
+//! `Sync`. Hits name the instance (instances and placed meshes share one numbering) and the
+//! triangle; the caller owns the geometry.
 //! A mesh may carry a [`HitFilter`] (alpha cut-outs): Embree then asks it about every hit on
 //! that mesh, for closest-hit and occlusion queries alike; meshes without one cost nothing.
 
@@ -214,6 +216,67 @@ impl SceneBuilder {
         indices: &[[u32; 3]],
         filter: Option<Box<dyn HitFilter>>,
     ) -> Result<MeshId, EmbreeError> {
+        let geom = self.triangle_geometry(positions, indices, filter)?;
+        // SAFETY: valid device.
+        let scene = unsafe { sys::rtcNewScene(self.device.inner.raw) };
+        if scene.is_null() {
+            // SAFETY: `geom` is valid and released once.
+            unsafe { sys::rtcReleaseGeometry(geom) };
+            self.device.check("creating a mesh scene")?;
+            return Err(EmbreeError::Null("mesh scene"));
+        }
+        self.meshes.push(scene);
+        // SAFETY: `geom` and `scene` are valid (the scene is owned by `self.meshes`, released in
+        // Drop); attaching takes its own reference, so the geometry is released here once.
+        unsafe {
+            sys::rtcSetSceneFlags(scene, sys::RTC_SCENE_FLAG_ROBUST);
+            sys::rtcAttachGeometryByID(scene, geom, 0);
+            sys::rtcReleaseGeometry(geom);
+            sys::rtcCommitScene(scene);
+        }
+        self.device.check("building a mesh")?;
+        Ok(MeshId(self.meshes.len() as u32 - 1))
+    }
+
+    /// Places a triangle mesh given in world space directly in the top-level scene, without an
+    /// instance: one acceleration structure less to enter for every ray that meets it, for a
+    /// mesh the world uses once. Returns the instance index hits report, numbered with those of
+    /// [`SceneBuilder::add_instance`]. Indices and `filter` as for [`SceneBuilder::add_mesh`].
+    pub fn add_placed_mesh(
+        &mut self,
+        world_positions: &[Vec3],
+        indices: &[[u32; 3]],
+        filter: Option<Box<dyn HitFilter>>,
+    ) -> Result<u32, EmbreeError> {
+        let id = self.next_instance_id()?;
+        let geom = self.triangle_geometry(world_positions, indices, filter)?;
+        // SAFETY: `geom` and `self.top` are valid; attaching takes its own reference, so the
+        // geometry is released here once.
+        unsafe {
+            sys::rtcAttachGeometryByID(self.top, geom, id);
+            sys::rtcReleaseGeometry(geom);
+        }
+        self.device.check("placing a mesh")?;
+        self.instances += 1;
+        Ok(id)
+    }
+
+    /// The id the next instance or placed mesh gets.
+    fn next_instance_id(&self) -> Result<u32, EmbreeError> {
+        if self.instances >= INVALID_ID - 1 {
+            return Err(EmbreeError::TooLarge("the instance list"));
+        }
+        Ok(self.instances)
+    }
+
+    /// A committed triangle geometry holding `positions` and `indices` (checked), with the hit
+    /// filter, not yet attached to a scene; the caller attaches and releases it.
+    fn triangle_geometry(
+        &mut self,
+        positions: &[Vec3],
+        indices: &[[u32; 3]],
+        filter: Option<Box<dyn HitFilter>>,
+    ) -> Result<sys::RTCGeometry, EmbreeError> {
         if positions.len() >= INVALID_ID as usize || indices.len() >= INVALID_ID as usize {
             return Err(EmbreeError::TooLarge("a mesh"));
         }
@@ -226,15 +289,6 @@ impl SceneBuilder {
             });
         }
         let dev = self.device.inner.raw;
-        // SAFETY: valid device.
-        let scene = unsafe { sys::rtcNewScene(dev) };
-        if scene.is_null() {
-            self.device.check("creating a mesh scene")?;
-            return Err(EmbreeError::Null("mesh scene"));
-        }
-        self.meshes.push(scene);
-        // SAFETY: `scene` is valid and owned by `self.meshes` (released in Drop).
-        unsafe { sys::rtcSetSceneFlags(scene, sys::RTC_SCENE_FLAG_ROBUST) };
         // SAFETY: valid device; the triangle type needs no other arguments.
         let geom = unsafe { sys::rtcNewGeometry(dev, sys::RTC_GEOMETRY_TYPE_TRIANGLE) };
         if geom.is_null() {
@@ -298,16 +352,9 @@ impl SceneBuilder {
                 sys::rtcSetGeometryOccludedFilterFunction(geom, Some(filter::filter_hits));
             }
         }
-        // SAFETY: `geom` and `scene` are valid; attaching takes its own reference, so the
-        // geometry is released here once.
-        unsafe {
-            sys::rtcCommitGeometry(geom);
-            sys::rtcAttachGeometryByID(scene, geom, 0);
-            sys::rtcReleaseGeometry(geom);
-            sys::rtcCommitScene(scene);
-        }
-        self.device.check("building a mesh")?;
-        Ok(MeshId(self.meshes.len() as u32 - 1))
+        // SAFETY: `geom` is valid.
+        unsafe { sys::rtcCommitGeometry(geom) };
+        Ok(geom)
     }
 
     /// Places `mesh` in the world; returns the instance index that hits will report
@@ -321,9 +368,7 @@ impl SceneBuilder {
             .meshes
             .get(mesh.0 as usize)
             .ok_or(EmbreeError::Null("mesh for an instance"))?;
-        if self.instances >= INVALID_ID - 1 {
-            return Err(EmbreeError::TooLarge("the instance list"));
-        }
+        let id = self.next_instance_id()?;
         let cols = world_from_object.to_cols_array(); // 12 floats, column-major 3x4
                                                       // SAFETY: valid device.
         let geom =
@@ -332,7 +377,6 @@ impl SceneBuilder {
             self.device.check("creating an instance")?;
             return Err(EmbreeError::Null("instance geometry"));
         }
-        let id = self.instances;
         // SAFETY: `geom`, `child` and `self.top` are valid; the transform pointer refers to 12
         // floats in the column-major 3x4 layout named by the format; attaching takes its own
         // reference, so the geometry is released here once.
@@ -470,6 +514,16 @@ fn raw_ray(r: &Ray, covered_only: bool) -> sys::RTCRay {
     }
 }
 
+/// The instance index of a hit: the instance's (`inst_id`) when the hit is inside one, else the
+/// top-level geometry's (`geom_id`), a mesh placed without an instance.
+fn hit_instance(inst_id: u32, geom_id: u32) -> u32 {
+    if inst_id != INVALID_ID {
+        inst_id
+    } else {
+        geom_id
+    }
+}
+
 fn empty_hit() -> sys::RTCHit {
     sys::RTCHit {
         geomID: INVALID_ID,
@@ -510,7 +564,7 @@ impl TraceScene {
         };
         (rh.hit.geomID != INVALID_ID).then(|| Hit {
             t: rh.ray.tfar,
-            instance: rh.hit.instID[0],
+            instance: hit_instance(rh.hit.instID[0], rh.hit.geomID),
             prim: rh.hit.primID,
             u: rh.hit.u,
             v: rh.hit.v,
@@ -667,6 +721,61 @@ mod tests {
         let below = Ray::new(Vec3::new(0.2, -0.2, -3.0), Vec3::NEG_Z, f32::INFINITY);
         assert_eq!(s.intersect(&below), None);
         assert!(!s.occluded(&below));
+    }
+
+    /// Keeps hits on instance 2 only.
+    struct KeepInstance2;
+
+    impl HitFilter for KeepInstance2 {
+        fn is_opaque(&self, hit: &CandidateHit) -> bool {
+            hit.instance == 2
+        }
+    }
+
+    #[test]
+    fn placed_meshes_are_numbered_with_instances_and_filtered() {
+        let dev = Device::new().expect("device");
+        let mut b = SceneBuilder::new(&dev).expect("builder");
+        let (p, i) = quad();
+        let m = b.add_mesh(&p, &i, None).expect("mesh");
+        b.add_instance(m, &Affine3A::IDENTITY).expect("instance 0");
+        let below: Vec<Vec3> = p.iter().map(|&v| v - Vec3::new(0.0, 0.0, 2.0)).collect();
+        let placed = b.add_placed_mesh(&below, &i, None).expect("placed 1");
+        let lower: Vec<Vec3> = p.iter().map(|&v| v - Vec3::new(0.0, 0.0, 4.0)).collect();
+        let filtered = b
+            .add_placed_mesh(&lower, &i, Some(Box::new(KeepInstance2)))
+            .expect("placed 2");
+        let lowest: Vec<Vec3> = p.iter().map(|&v| v - Vec3::new(0.0, 0.0, 6.0)).collect();
+        let rejected = b
+            .add_placed_mesh(&lowest, &i, Some(Box::new(KeepInstance2)))
+            .expect("placed 3");
+        assert_eq!((placed, filtered, rejected), (1, 2, 3));
+        let s = b.commit().expect("commit");
+        let at = |z: f32| {
+            s.intersect(&Ray::new(
+                Vec3::new(0.1, 0.2, z),
+                Vec3::NEG_Z,
+                f32::INFINITY,
+            ))
+        };
+        assert_eq!(at(1.0).map(|h| h.instance), Some(0));
+        let h = at(-1.0).expect("placed mesh hit");
+        assert_eq!(h.instance, 1);
+        assert!((h.t - 1.0).abs() < 1e-5, "t = {}", h.t);
+        // The placed mesh's barycentrics are those of its own triangle.
+        let t = i[h.prim as usize];
+        let pt = below[t[0] as usize] * (1.0 - h.u - h.v)
+            + below[t[1] as usize] * h.u
+            + below[t[2] as usize] * h.v;
+        assert!((pt - Vec3::new(0.1, 0.2, -2.0)).length() < 1e-5, "{pt}");
+        // The filter sees instance 2 (kept) and instance 3 (rejected: the ray passes it).
+        assert_eq!(at(-3.0).map(|h| h.instance), Some(2));
+        assert_eq!(at(-5.0), None);
+        assert!(!s.occluded(&Ray::new(
+            Vec3::new(0.1, 0.2, -5.0),
+            Vec3::NEG_Z,
+            f32::INFINITY
+        )));
     }
 
     #[test]
