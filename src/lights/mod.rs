@@ -130,6 +130,9 @@ pub struct TriangleEmission {
     pub le: Vec3,
     /// True when the material is double-sided, so that the back face emits `le` as well.
     pub double_sided: bool,
+    /// The probability that a ray reaching the point stops there ([`LightSet::coverage`]):
+    /// 1 without alpha. `le` already carries it for light sampling ([`LightSet::emission`]).
+    pub coverage: f32,
 }
 
 impl TriangleEmission {
@@ -637,13 +640,14 @@ impl LightSet {
     /// docs/restir.md §14). `None` for punctual lights and indices out of range.
     pub fn emission(&self, scene: &Scene, point: &LightPoint) -> Option<TriangleEmission> {
         let mut e = self.surface_emission(scene, point)?;
+        e.coverage = self.coverage(scene, point);
         if e.le != Vec3::ZERO {
-            e.le *= self.coverage(scene, point);
+            e.le *= e.coverage;
         }
         Some(e)
     }
 
-    /// The emission a ray that hits `point` sees (no alpha weighting).
+    /// The emission a ray that hits `point` sees (no alpha weighting: `coverage` 1).
     fn surface_emission(&self, scene: &Scene, point: &LightPoint) -> Option<TriangleEmission> {
         let tri = self.triangle(point.light)?;
         let material = scene.materials.get(tri.material as usize)?;
@@ -651,6 +655,7 @@ impl LightSet {
         Some(TriangleEmission {
             le: material.emission(&scene.textures, &[uv, uv]),
             double_sided: material.double_sided,
+            coverage: 1.0,
         })
     }
 

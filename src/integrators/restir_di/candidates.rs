@@ -172,7 +172,7 @@ pub(crate) fn initial_reservoir(
         let (p_hat, p_bsdf) = match contribution {
             Some(c) => {
                 let p_bsdf = if bsdf_candidates > 0 {
-                    domain.pdf_bsdf_area(world, &point, &c)
+                    domain.pdf_bsdf_area(world, &point, entry.emission.as_ref(), &c)
                 } else {
                     0.0
                 };
@@ -208,7 +208,7 @@ pub(crate) fn initial_reservoir(
             };
             let p_hat = crate::integrators::domain::target_of(c.f);
             let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(&point);
-            let p_bsdf = domain.pdf_bsdf_area(world, &point, &c);
+            let p_bsdf = domain.pdf_bsdf_area(world, &point, emission.as_ref(), &c);
             let w = p_hat / (m_l * p_light + m_b * p_bsdf);
             if r.update(DiSample { point, emission }, w, u_select) {
                 target_y = p_hat;

@@ -98,15 +98,24 @@ impl Domain {
     /// (unshadowed): `pdf_solid_angle · |cos θ_x| / d²` where `y` is fully covered, 0 where its
     /// alpha coverage is below 1, since the BSDF candidate's ray passes such points
     /// (docs/restir.md §14); for the environment, in solid angle, the BSDF's density of the
-    /// direction itself (§15). 0 for punctual lights.
-    pub(crate) fn pdf_bsdf_area(&self, world: &World, y: &LightPoint, c: &Contribution) -> f32 {
+    /// direction itself (§15). 0 for punctual lights. `emission` is the point's when known (it
+    /// carries the coverage), else the light set is asked.
+    pub(crate) fn pdf_bsdf_area(
+        &self,
+        world: &World,
+        y: &LightPoint,
+        emission: Option<&TriangleEmission>,
+        c: &Contribution,
+    ) -> f32 {
         if world.lights.is_delta(y.light) {
             return 0.0;
         }
         if !c.dist.is_finite() {
             return self.bsdf.pdf_with(&self.wo_terms, c.wi);
         }
-        if world.lights.coverage(&world.scene, y) < 1.0 {
+        let coverage =
+            emission.map_or_else(|| world.lights.coverage(&world.scene, y), |e| e.coverage);
+        if coverage < 1.0 {
             return 0.0;
         }
         self.bsdf.pdf_with(&self.wo_terms, c.wi) * y.n.dot(c.wi).abs() / (c.dist * c.dist)
