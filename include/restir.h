@@ -119,6 +119,17 @@ typedef enum restir_bias_correction {
   RESTIR_BIAS_CORRECTION_PAIRWISE = 2,
 } restir_bias_correction;
 
+// Where ReSTIR DI's BSDF samples meet its light candidates (the `bsdf_strategy` field).
+// Stable values.
+typedef enum restir_bsdf_strategy {
+  // MIS-combined with the final light sample at shading; not reused, and reuse needs no
+  // shadow rays.
+  RESTIR_BSDF_STRATEGY_SHADING = 0,
+  // RIS candidates in the initial reservoirs, reused by neighbours; every target then
+  // includes visibility.
+  RESTIR_BSDF_STRATEGY_RESAMPLED = 1,
+} restir_bsdf_strategy;
+
 // How a material's base colour alpha shapes its surface (the `alpha_mode` field of
 // `restir_material`; glTF's `alphaMode`). Stable values.
 typedef enum restir_alpha_mode {
@@ -152,12 +163,13 @@ typedef struct restir_di_settings {
   uint32_t struct_size;
   // Initial light candidates per pixel, at least 1. Default 32.
   uint32_t candidates;
-  // Initial BSDF candidates per pixel (MIS-combined with the light candidates). Default 1.
+  // Initial BSDF candidates per pixel (MIS-combined with the light candidates where
+  // `bsdf_strategy` says). Default 1.
   uint32_t bsdf_candidates;
   // Initial BSDF candidates per pixel where the first hit is glossy (GGX alpha < 0.2), in
   // place of `bsdf_candidates`. Default 4.
   uint32_t glossy_bsdf_candidates;
-  // Shadow-test each initial sample (BSDF candidates imply it). Default 0.
+  // Shadow-test each initial sample (resampled BSDF candidates imply it). Default 0.
   uint32_t visibility_reuse;
   // Temporal reuse of the previous iteration's reservoirs. Default 0.
   uint32_t temporal;
@@ -177,6 +189,9 @@ typedef struct restir_di_settings {
   // with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
   // the library turns them off itself, as the command line does). Default 1.
   uint32_t light_tiles;
+  // A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_SHADING. (Appended in
+  // version 2: a caller whose `struct_size` ends before it gets the default.)
+  uint32_t bsdf_strategy;
 } restir_di_settings;
 
 // ReSTIR GI options (the `restir render` flags `--gi-*`). Fill with

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use restir::integrators::RestirDiSettings;
+use restir::integrators::{BsdfStrategy, RestirDiSettings};
 
 use super::measure::{LightCountResult, MethodResult, PassTimes, PASSES};
 use super::{BenchSettings, Method};
@@ -448,16 +448,23 @@ impl BenchReport {
 }
 
 /// The initial candidates of `r` in words, e.g. `32 light candidates` or `32 light and 1 BSDF
-/// candidates (4 BSDF at glossy hits)`.
+/// candidates (4 BSDF at glossy hits), BSDF combined at shading`.
 pub fn describe_candidates(r: &RestirDiSettings) -> String {
     let base = match r.bsdf_candidates {
         0 => format!("{} light candidates", r.candidates),
         b => format!("{} light and {b} BSDF candidates", r.candidates),
     };
-    if r.glossy_bsdf_candidates == r.bsdf_candidates {
+    let base = if r.glossy_bsdf_candidates == r.bsdf_candidates {
         base
     } else {
         format!("{base} ({} BSDF at glossy hits)", r.glossy_bsdf_candidates)
+    };
+    if r.bsdf_candidates == 0 && r.glossy_bsdf_candidates == 0 {
+        return base;
+    }
+    match r.bsdf_strategy {
+        BsdfStrategy::Shading => format!("{base}, BSDF combined at shading"),
+        BsdfStrategy::Resampled => format!("{base}, BSDF resampled"),
     }
 }
 
@@ -680,10 +687,10 @@ mod tests {
     fn header_states_the_restir_settings() {
         let md = fake_report().to_markdown();
         for needle in [
-            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates (4 BSDF at glossy hits))",
-            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), visibility reuse off, \
+            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading)",
+            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading, visibility reuse off, \
              temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
-            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), \
+            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading, \
              visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
@@ -713,7 +720,7 @@ mod tests {
         };
         assert_eq!(
             describe_restir(&other),
-            "8 light and 1 BSDF candidates (4 BSDF at glossy hits), visibility reuse off, temporal reuse on with M cap 5, \
+            "8 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading, visibility reuse off, temporal reuse on with M cap 5, \
              2 spatial passes of 3 neighbours in 5 px, visibility cache on, uniform light sampler"
         );
         let none = RestirDiSettings {

@@ -39,8 +39,8 @@ pub use render::{
     restir_render_to_buffer, restir_render_to_exr, restir_sampler,
 };
 pub use restir_settings::{
-    restir_bias_correction, restir_di_settings, restir_di_settings_init, restir_gi_settings,
-    restir_gi_settings_init,
+    restir_bias_correction, restir_bsdf_strategy, restir_di_settings, restir_di_settings_init,
+    restir_gi_settings, restir_gi_settings_init,
 };
 pub use result::{
     restir_render, restir_render_result, restir_render_result_copy_layer,

@@ -6,7 +6,7 @@
 //! visibility cache's age and offset) keep the library's defaults.
 
 use super::{CapiError, Versioned};
-use crate::integrators::{BiasCorrection, RestirDiSettings, RestirGiSettings};
+use crate::integrators::{BiasCorrection, BsdfStrategy, RestirDiSettings, RestirGiSettings};
 use crate::lights::LightSamplerKind;
 
 /// The MIS weights of ReSTIR's reuse (the `bias_correction` fields). Stable values.
@@ -22,6 +22,20 @@ pub enum restir_bias_correction {
     RESTIR_BIAS_CORRECTION_PAIRWISE = 2,
 }
 
+/// Where ReSTIR DI's BSDF samples meet its light candidates (the `bsdf_strategy` field).
+/// Stable values.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[allow(clippy::enum_variant_names)]
+pub enum restir_bsdf_strategy {
+    /// MIS-combined with the final light sample at shading; not reused, and reuse needs no
+    /// shadow rays.
+    RESTIR_BSDF_STRATEGY_SHADING = 0,
+    /// RIS candidates in the initial reservoirs, reused by neighbours; every target then
+    /// includes visibility.
+    RESTIR_BSDF_STRATEGY_RESAMPLED = 1,
+}
+
 /// ReSTIR DI options (the `restir render` flags of the same names). Fill with
 /// `restir_di_settings_init(&s, sizeof s)`, change fields, and point
 /// `restir_render_settings.restir_di` at it. Booleans are 0 or 1. The struct only grows by
@@ -33,12 +47,13 @@ pub struct restir_di_settings {
     pub struct_size: u32,
     /// Initial light candidates per pixel, at least 1. Default 32.
     pub candidates: u32,
-    /// Initial BSDF candidates per pixel (MIS-combined with the light candidates). Default 1.
+    /// Initial BSDF candidates per pixel (MIS-combined with the light candidates where
+    /// `bsdf_strategy` says). Default 1.
     pub bsdf_candidates: u32,
     /// Initial BSDF candidates per pixel where the first hit is glossy (GGX alpha < 0.2), in
     /// place of `bsdf_candidates`. Default 4.
     pub glossy_bsdf_candidates: u32,
-    /// Shadow-test each initial sample (BSDF candidates imply it). Default 0.
+    /// Shadow-test each initial sample (resampled BSDF candidates imply it). Default 0.
     pub visibility_reuse: u32,
     /// Temporal reuse of the previous iteration's reservoirs. Default 0.
     pub temporal: u32,
@@ -58,7 +73,13 @@ pub struct restir_di_settings {
     /// with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
     /// the library turns them off itself, as the command line does). Default 1.
     pub light_tiles: u32,
+    /// A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_SHADING. (Appended in
+    /// version 2: a caller whose `struct_size` ends before it gets the default.)
+    pub bsdf_strategy: u32,
 }
+
+/// The size of the first version of `restir_di_settings`, which ends after `light_tiles`.
+const DI_V1_SIZE: usize = std::mem::offset_of!(restir_di_settings, bsdf_strategy);
 
 /// ReSTIR GI options (the `restir render` flags `--gi-*`). Fill with
 /// `restir_gi_settings_init(&s, sizeof s)`, change fields, and point
@@ -103,6 +124,24 @@ fn bias_correction(v: u32, what: &str) -> Result<BiasCorrection, CapiError> {
         })
 }
 
+fn bsdf_strategy_code(b: BsdfStrategy) -> u32 {
+    (match b {
+        BsdfStrategy::Shading => restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_SHADING,
+        BsdfStrategy::Resampled => restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED,
+    }) as u32
+}
+
+fn bsdf_strategy(v: u32, what: &str) -> Result<BsdfStrategy, CapiError> {
+    BsdfStrategy::ALL
+        .into_iter()
+        .find(|&b| bsdf_strategy_code(b) == v)
+        .ok_or_else(|| {
+            CapiError::InvalidArgument(format!(
+                "{what} {v} is not a restir_bsdf_strategy (0 shading, 1 resampled)"
+            ))
+        })
+}
+
 /// A C boolean: 0 or 1 (anything else is most likely an unset field).
 fn flag(v: u32, what: &str) -> Result<bool, CapiError> {
     match v {
@@ -116,7 +155,7 @@ fn flag(v: u32, what: &str) -> Result<bool, CapiError> {
 
 impl Versioned for restir_di_settings {
     const NAME: &'static str = "restir_di_settings";
-    const SIZES: &'static [usize] = &[std::mem::size_of::<restir_di_settings>()];
+    const SIZES: &'static [usize] = &[DI_V1_SIZE, std::mem::size_of::<restir_di_settings>()];
 
     fn defaults() -> Self {
         let d = RestirDiSettings::default();
@@ -134,6 +173,7 @@ impl Versioned for restir_di_settings {
             bias_correction: bias_correction_code(d.bias_correction),
             visibility_cache: d.visibility_cache.into(),
             light_tiles: d.light_tiles.into(),
+            bsdf_strategy: bsdf_strategy_code(d.bsdf_strategy),
         }
     }
 }
@@ -188,6 +228,7 @@ pub(super) fn di_settings(
                 bias_correction: bias_correction(o.bias_correction, &what("bias_correction"))?,
                 visibility_cache: flag(o.visibility_cache, &what("visibility_cache"))?,
                 light_tiles,
+                bsdf_strategy: bsdf_strategy(o.bsdf_strategy, &what("bsdf_strategy"))?,
                 ..base
             }
         }

@@ -82,13 +82,14 @@ pub struct restir_render_stats {
     pub restir_gi: u32,
     /// ReSTIR DI: camera rays of the G-buffer.
     pub di_primary_rays: u64,
-    /// ReSTIR DI: rays of the BSDF candidates.
+    /// ReSTIR DI: rays of the BSDF candidates resampled into the initial reservoirs.
     pub di_bsdf_candidate_rays: u64,
     /// ReSTIR DI: shadow rays of visibility reuse.
     pub di_visibility_rays: u64,
     /// ReSTIR DI: shadow rays of the unbiased reuse weights.
     pub di_mis_shadow_rays: u64,
-    /// ReSTIR DI: shadow rays of the final shading.
+    /// ReSTIR DI: rays of the final shading (its shadow rays, and the BSDF samples combined at
+    /// shading).
     pub di_shading_rays: u64,
     /// ReSTIR DI: shadow rays the visibility cache saved.
     pub di_cache_saved_rays: u64,

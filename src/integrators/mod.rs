@@ -41,8 +41,8 @@ pub use render::{
 };
 pub use restir::{Restir, RestirError};
 pub use restir_di::{
-    DiReservoir, DiSample, RestirDi, RestirDiError, RestirDiPassSeconds, RestirDiSettings,
-    RestirDiStats,
+    BsdfStrategy, DiReservoir, DiSample, RestirDi, RestirDiError, RestirDiPassSeconds,
+    RestirDiSettings, RestirDiStats,
 };
 pub use restir_gi::{
     GiReservoir, GiSample, RestirGi, RestirGiError, RestirGiPassSeconds, RestirGiSettings,

@@ -152,7 +152,9 @@ impl Iterate for Restir<'_> {
 
         // 3. Shading.
         let mut clock = PassClock::start();
-        rays += self.di.shade(&self.surfaces, iteration, &mut self.direct);
+        rays += self
+            .di
+            .shade(&self.surfaces, view, iteration, &mut self.direct);
         clock.lap(&mut self.di.stats_mut().pass_seconds.shading);
         if let Some(gi) = &mut self.gi {
             rays += gi.shade(&self.surfaces, &mut self.indirect);

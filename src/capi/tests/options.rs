@@ -4,7 +4,7 @@
 
 use super::*;
 use crate::capi::restir_settings::{di_settings, gi_settings};
-use crate::integrators::{BiasCorrection, RestirDiSettings, RestirGiSettings};
+use crate::integrators::{BiasCorrection, BsdfStrategy, RestirDiSettings, RestirGiSettings};
 use crate::lights::{EmitterSampling, EnvironmentSettings, LightSamplerKind};
 
 /// A result handle, freed on drop.
@@ -173,6 +173,14 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
             flag(dd.visibility_cache),
         ),
         ("restir_di_settings", "light_tiles", flag(dd.light_tiles)),
+        (
+            "restir_di_settings",
+            "bsdf_strategy",
+            format!(
+                "RESTIR_BSDF_STRATEGY_{}",
+                dd.bsdf_strategy.name().to_uppercase()
+            ),
+        ),
         ("restir_gi_settings", "temporal", flag(d.temporal)),
         ("restir_gi_settings", "m_cap", d.m_cap.to_string()),
         (
@@ -228,11 +236,33 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
 }
 
 #[test]
+fn a_first_version_di_struct_gets_the_bsdf_strategy_default() {
+    let v1 = std::mem::offset_of!(restir_di_settings, bsdf_strategy);
+    let mut o = di_defaults();
+    o.struct_size = v1 as u32;
+    o.bsdf_strategy = restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED as u32;
+    // SAFETY: `o` is a whole struct, so its first `struct_size` bytes are readable.
+    let read = unsafe { crate::capi::read_sized(&o) }.expect("version 1 is a version");
+    let s = di_settings(Some(&read), LightSamplerKind::Power).expect("valid");
+    assert_eq!(s.bsdf_strategy, BsdfStrategy::default());
+    // The bytes the caller's version 1 ends before are never read: an init of that size
+    // writes nothing past them.
+    let mut bytes = vec![0xABu8; std::mem::size_of::<restir_di_settings>()];
+    // SAFETY: `bytes` holds a whole struct's storage.
+    let r = unsafe { restir_di_settings_init(bytes.as_mut_ptr().cast(), v1) };
+    assert_eq!(r, restir_result::RESTIR_OK);
+    assert!(
+        bytes[v1..].iter().all(|&b| b == 0xAB),
+        "written past version 1"
+    );
+}
+
+#[test]
 fn every_restir_option_reaches_the_settings() {
     let ls = LightSamplerKind::Power;
     type Change = fn(&mut restir_di_settings);
     type Expect = fn(&RestirDiSettings) -> bool;
-    let di_cases: [(&str, Change, Expect); 12] = [
+    let di_cases: [(&str, Change, Expect); 13] = [
         ("candidates", |o| o.candidates = 3, |s| s.candidates == 3),
         (
             "bsdf_candidates",
@@ -276,6 +306,11 @@ fn every_restir_option_reaches_the_settings() {
             |s| s.visibility_cache,
         ),
         ("light_tiles", |o| o.light_tiles = 0, |s| !s.light_tiles),
+        (
+            "bsdf_strategy",
+            |o| o.bsdf_strategy = restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED as u32,
+            |s| s.bsdf_strategy == BsdfStrategy::Resampled,
+        ),
     ];
     for (field, change, expect) in di_cases {
         let mut o = di_defaults();
@@ -347,9 +382,23 @@ fn restir_options_change_the_render_and_its_counters() {
     s.max_depth = 3;
     let base = render(&ctx, &scene, &s).unwrap();
     let b = stats(&ctx, &base);
+    // The defaults trace their BSDF samples at shading: no candidate rays, and no DI MIS
+    // shadow rays (the targets are unshadowed).
     assert!(
-        b.di_bsdf_candidate_rays > 0 && b.di_mis_shadow_rays > 0 && b.gi_mis_shadow_rays > 0,
+        b.di_bsdf_candidate_rays == 0
+            && b.di_mis_shadow_rays == 0
+            && b.di_shading_rays > 0
+            && b.gi_mis_shadow_rays > 0,
         "{b:?}"
+    );
+    // Resampled BSDF candidates trace their rays, and visibility in the MIS weights.
+    let mut resampled = di_defaults();
+    resampled.bsdf_strategy = restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED as u32;
+    s.restir_di = &resampled;
+    let r = stats(&ctx, &render(&ctx, &scene, &s).unwrap());
+    assert!(
+        r.di_bsdf_candidate_rays > 0 && r.di_mis_shadow_rays > 0 && r.di_visibility_rays > 0,
+        "{r:?}"
     );
 
     // DI: no BSDF candidates and no bias correction trace none of their rays; visibility
@@ -392,7 +441,7 @@ fn invalid_restir_options_are_rejected_with_their_reason() {
     type Change = fn(&mut restir_render_settings, &mut restir_di_settings, &mut restir_gi_settings);
     let invalid = restir_result::RESTIR_INVALID_ARGUMENT;
     // (case, change, whether GI options are passed, code, part of the message)
-    let cases: [(&str, Change, bool, restir_result, &str); 11] = [
+    let cases: [(&str, Change, bool, restir_result, &str); 12] = [
         (
             "no candidates",
             |_, d, _| d.candidates = 0,
@@ -427,6 +476,13 @@ fn invalid_restir_options_are_rejected_with_their_reason() {
             true,
             invalid,
             "spatial samples",
+        ),
+        (
+            "unknown BSDF strategy",
+            |_, d, _| d.bsdf_strategy = 2,
+            true,
+            invalid,
+            "restir_di_settings.bsdf_strategy 2",
         ),
         (
             "unknown bias correction",

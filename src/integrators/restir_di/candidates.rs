@@ -26,7 +26,6 @@ use rayon::prelude::*;
 use crate::embree::Ray;
 use crate::integrators::iteration::View;
 use crate::lights::{LightContext, LightPoint, LightSampler};
-use crate::materials::Bsdf;
 use crate::sampling::sampler::Sampler;
 use crate::world::{offset_origin, World};
 
@@ -68,7 +67,12 @@ pub(crate) fn pass(
                     continue;
                 };
                 let mut rng = view.stage_sampler(pixel, STAGE_CANDIDATES, iteration);
-                let dims = CandidateDims::new(settings.bsdf_candidates);
+                let bsdf_candidates = if settings.resampled_bsdf_candidates() {
+                    settings.bsdf_samples(domain.glossy)
+                } else {
+                    0
+                };
+                let dims = CandidateDims::new(bsdf_candidates);
                 rng.start_dimension(dims.tile());
                 let tile = tiles.map(|t| t.choose_tile(&mut rng));
                 let (r, rays) = initial_reservoir(
@@ -77,11 +81,7 @@ pub(crate) fn pass(
                     tile,
                     domain,
                     settings.candidates,
-                    if domain.glossy {
-                        settings.glossy_bsdf_candidates
-                    } else {
-                        settings.bsdf_candidates
-                    },
+                    bsdf_candidates,
                     &mut rng,
                 );
                 bsdf_rays += rays;
@@ -191,13 +191,13 @@ pub(crate) fn initial_reservoir(
         }
     }
     if bsdf_candidates > 0 {
-        let bsdf = &domain.bsdf;
         for j in 0..bsdf_candidates {
             rng.start_dimension(dims.bsdf(j));
             let u_lobe = rng.next_f32();
             let u = rng.next_vec2();
             let u_select = rng.next_f32();
-            let Some(point) = bsdf_candidate(world, bsdf, domain, u_lobe, u, &mut rays) else {
+            let Some(point) = bsdf_candidate(world, domain, u_lobe, u, Stop::Covered, &mut rays)
+            else {
                 r.m += 1.0;
                 continue;
             };
@@ -219,18 +219,29 @@ pub(crate) fn initial_reservoir(
     (out, rays)
 }
 
-/// Samples the BSDF and traces the direction; the emitter point it hits, if any, passing every
-/// surface that is not fully covered (docs/restir.md §14), or the environment's point in its
-/// direction when it escapes (§15).
-fn bsdf_candidate(
+/// Which surfaces stop a BSDF sample's ray.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Stop {
+    /// Only fully covered ones: a BSDF candidate seen through a partly transparent surface
+    /// would have a density the resampling weight cannot know (docs/restir.md §14).
+    Covered,
+    /// Any surface, partly covered ones with the probability of their coverage (as a shadow
+    /// ray meets them): a BSDF sample at shading estimates the visible integrand directly.
+    Any,
+}
+
+/// Samples the domain's BSDF and traces the direction; the emitter point it hits, if any
+/// (stopped by the surfaces `stop` names), or the environment's point in its direction when it
+/// escapes (docs/restir.md §15).
+pub(crate) fn bsdf_candidate(
     world: &World,
-    bsdf: &Bsdf,
     domain: &Domain,
     u_lobe: f32,
     u: Vec2,
+    stop: Stop,
     rays: &mut u64,
 ) -> Option<LightPoint> {
-    let bs = bsdf.sample(domain.wo, u_lobe, u)?;
+    let bs = domain.bsdf.sample(domain.wo, u_lobe, u)?;
     if !(bs.wi.dot(domain.ng) > 0.0 && bs.pdf_solid_angle > 0.0) {
         return None;
     }
@@ -240,9 +251,11 @@ fn bsdf_candidate(
         bs.wi,
         f32::INFINITY,
     );
-    // Only fully covered surfaces stop the ray: a BSDF candidate seen through a partly
-    // transparent surface would have a density the resampling weight cannot know (§14).
-    let Some(hit) = world.intersect_covered(&ray) else {
+    let hit = match stop {
+        Stop::Covered => world.intersect_covered(&ray),
+        Stop::Any => world.intersect(&ray),
+    };
+    let Some(hit) = hit else {
         return world.lights.environment_point(bs.wi);
     };
     let light = world.lights.light_of_hit(hit.instance, hit.prim)?;

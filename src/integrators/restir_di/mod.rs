@@ -88,7 +88,7 @@ use super::reuse::ReuseParams;
 use light_tiles::LightTiles;
 use visibility::{CachePolicy, VisibilityCache};
 
-pub use settings::{RestirDiError, RestirDiSettings};
+pub use settings::{BsdfStrategy, RestirDiError, RestirDiSettings, UnknownBsdfStrategy};
 pub use shift::{DiReservoir, DiSample};
 pub use stats::{RestirDiPassSeconds, RestirDiStats};
 
@@ -97,6 +97,7 @@ const STAGE_CANDIDATES: u64 = 1;
 const STAGE_TEMPORAL: u64 = 2;
 const STAGE_SPATIAL: u64 = 3;
 const STAGE_TILES: u64 = 4;
+const STAGE_SHADING: u64 = 5;
 
 /// ReSTIR DI over one [`World`]: its settings and the per-pixel state it keeps across
 /// iterations (the surfaces it shades are the driver's).
@@ -109,6 +110,9 @@ pub struct RestirDi<'w> {
     cache: VisibilityCache,
     tiles: LightTiles,
     stats: RestirDiStats,
+    /// The scale of the BSDF samples' MIS weights at shading (tests' negative control only).
+    #[cfg(test)]
+    bsdf_fault: f32,
 }
 
 impl<'w> RestirDi<'w> {
@@ -126,6 +130,8 @@ impl<'w> RestirDi<'w> {
             cache: VisibilityCache::default(),
             tiles: LightTiles::default(),
             stats: RestirDiStats::default(),
+            #[cfg(test)]
+            bsdf_fault: 1.0,
         })
     }
 
@@ -159,6 +165,12 @@ impl<'w> RestirDi<'w> {
     #[cfg(test)]
     pub(crate) fn set_fault(&mut self, fault: super::reuse::mis::MisFault) {
         self.reuse.fault = fault;
+    }
+
+    /// Scales the MIS weights of the BSDF samples at shading (a negative control).
+    #[cfg(test)]
+    pub(crate) fn set_bsdf_fault(&mut self, scale: f32) {
+        self.bsdf_fault = scale;
     }
 
     fn cache_policy(&self, iteration: u32) -> CachePolicy {
@@ -240,11 +252,21 @@ impl<'w> RestirDi<'w> {
     pub(crate) fn shade(
         &mut self,
         surfaces: &Surfaces<Domain>,
+        view: &View<'_>,
         iteration: u32,
         direct: &mut [Vec3],
     ) -> u64 {
         let policy = self.cache_policy(iteration);
         let current = &surfaces.current;
+        let settings = &self.settings;
+        let bsdf = settings.bsdf_at_shading().then_some(shade::BsdfAtShading {
+            sampler: &*self.sampler,
+            settings,
+            view,
+            iteration,
+            #[cfg(test)]
+            fault: self.bsdf_fault,
+        });
         let vis = shade::pass(
             self.world,
             surfaces.width(),
@@ -253,6 +275,7 @@ impl<'w> RestirDi<'w> {
             &self.reservoirs.current,
             &mut self.cache,
             &policy,
+            bsdf,
             direct,
         );
         self.stats.shading_rays += vis.rays;

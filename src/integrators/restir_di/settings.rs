@@ -1,8 +1,62 @@
 //! The settings of ReSTIR DI: one struct, its defaults stated once (in [`Default`]), and the
 //! check of every range ([`RestirDiSettings::validate`]).
 
+use std::fmt;
+use std::str::FromStr;
+
 use crate::integrators::reuse::{BiasCorrection, ReuseParams};
 use crate::lights::LightSamplerKind;
+
+/// Where ReSTIR DI's BSDF samples meet its light candidates (docs/restir.md §3, §10).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum BsdfStrategy {
+    /// MIS-combined with the final light sample at shading (the balance heuristic of a path
+    /// tracer's light and BSDF sampling): not reused, and the reservoirs' targets stay
+    /// unshadowed, so reuse needs no shadow rays. The default.
+    #[default]
+    Shading,
+    /// As RIS candidates in the initial reservoir, which neighbours then reuse; they are
+    /// visible by construction, so every target includes visibility and the unbiased MIS
+    /// weights of reuse trace shadow rays.
+    Resampled,
+}
+
+/// A BSDF-strategy name that is not `shading` or `resampled`.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[error("unknown BSDF strategy '{0}' (expected 'shading' or 'resampled')")]
+pub struct UnknownBsdfStrategy(pub String);
+
+impl BsdfStrategy {
+    /// Every strategy, in the order the CLI lists them.
+    pub const ALL: [BsdfStrategy; 2] = [BsdfStrategy::Shading, BsdfStrategy::Resampled];
+
+    /// The name parsed by [`FromStr`].
+    pub fn name(self) -> &'static str {
+        match self {
+            BsdfStrategy::Shading => "shading",
+            BsdfStrategy::Resampled => "resampled",
+        }
+    }
+}
+
+impl fmt::Display for BsdfStrategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for BsdfStrategy {
+    type Err = UnknownBsdfStrategy;
+
+    /// Parses `shading` or `resampled` (case-insensitive, surrounding spaces ignored).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let t = s.trim();
+        BsdfStrategy::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(t))
+            .ok_or_else(|| UnknownBsdfStrategy(s.to_string()))
+    }
+}
 
 /// Errors of the ReSTIR DI settings.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -18,13 +72,16 @@ pub enum RestirDiError {
 pub struct RestirDiSettings {
     /// Initial light candidates per pixel (M).
     pub candidates: u32,
-    /// Initial BSDF candidates per pixel, MIS-combined with the light candidates (balance
-    /// heuristic in area measure); implies the visibility test.
+    /// BSDF samples per pixel, MIS-combined with the light candidates (balance heuristic in
+    /// area measure) where `bsdf_strategy` says: at shading, or as initial candidates (which
+    /// implies the visibility test).
     pub bsdf_candidates: u32,
     /// Initial BSDF candidates per pixel where the primary hit is glossy
     /// ([`SurfaceParams::is_glossy`](crate::materials::SurfaceParams::is_glossy)), in place of
     /// `bsdf_candidates`: light candidates rarely land in a narrow lobe.
     pub glossy_bsdf_candidates: u32,
+    /// Where the BSDF samples are combined with the light candidates.
+    pub bsdf_strategy: BsdfStrategy,
     /// How light candidates choose a light (for the tree: at the domain's point and normal).
     pub light_sampler: LightSamplerKind,
     /// Draw light candidates from tiles of light points presampled once per iteration
@@ -82,6 +139,8 @@ impl Default for RestirDiSettings {
             // 0.0165). On the glossy test scene (a metal floor of α = 0.09) the error did not
             // change while 4 and 8 cost 5% and 11% more time: 4 is the compromise.
             glossy_bsdf_candidates: 4,
+            // MEASURED_BSDF_STRATEGY
+            bsdf_strategy: BsdfStrategy::Shading,
             light_sampler: LightSamplerKind::Power,
             // A candidate pass whose cost does not grow with the light count (measured in the
             // benchmark: 70.6 ms against 279.5 ms at a million lights).
@@ -162,7 +221,30 @@ impl RestirDiSettings {
     /// reuse zeroes occluded samples, and BSDF candidates are visible by construction (the
     /// targets of every domain then include visibility, also of those without BSDF candidates).
     pub(crate) fn filtered(&self) -> bool {
-        self.visibility_reuse || self.bsdf_candidates > 0 || self.glossy_bsdf_candidates > 0
+        self.visibility_reuse || self.resampled_bsdf_candidates()
+    }
+
+    /// Whether BSDF samples enter the initial reservoirs as candidates.
+    pub(crate) fn resampled_bsdf_candidates(&self) -> bool {
+        self.bsdf_strategy == BsdfStrategy::Resampled && self.any_bsdf_samples()
+    }
+
+    /// Whether BSDF samples are traced and combined at shading.
+    pub(crate) fn bsdf_at_shading(&self) -> bool {
+        self.bsdf_strategy == BsdfStrategy::Shading && self.any_bsdf_samples()
+    }
+
+    fn any_bsdf_samples(&self) -> bool {
+        self.bsdf_candidates > 0 || self.glossy_bsdf_candidates > 0
+    }
+
+    /// The BSDF samples of a domain (`glossy` or not).
+    pub(crate) fn bsdf_samples(&self, glossy: bool) -> u32 {
+        if glossy {
+            self.glossy_bsdf_candidates
+        } else {
+            self.bsdf_candidates
+        }
     }
 
     /// The settings of the generic reuse passes.

@@ -2,21 +2,50 @@
 //! visibility (one shadow ray, unless the sample's visibility from this pixel is already known
 //! from visibility reuse or from a visibility-aware MIS evaluation, or the visibility cache
 //! holds it), plus the emission the camera ray saw directly.
+//!
+//! With [`BsdfStrategy::Shading`](super::BsdfStrategy) the domain's `M_b` BSDF samples are
+//! traced here and combined with the light sample by the balance heuristic of the candidates'
+//! densities (docs/restir.md §10): the reservoir's sample counts with
+//! `m_l(y) = M_l p_light(y) / (M_l p_light(y) + M_b p_bsdf(y))`, and each BSDF sample x that
+//! reaches an emitter adds `f_q(x) / (M_l p_light(x) + M_b p_bsdf(x))`. The two weights sum to
+//! one at every light point, so the sum is unbiased whatever the reservoir's own density: RIS
+//! estimates the integral of `f · m_l` as well as that of `f` (§2).
 
 use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::integrators::gbuffer::GBufferTexel;
+use crate::integrators::iteration::View;
+use crate::lights::{LightContext, LightPoint, LightSampler, TriangleEmission};
+use crate::sampling::sampler::Sampler;
 use crate::world::World;
 
+use super::candidates::{bsdf_candidate, Stop};
 use super::shift::DiReservoir;
+use super::target::Contribution;
 use super::visibility::{
     visible_at_pixel, CacheEntry, CachePolicy, VisibilityCache, VisibilityCounters,
 };
+use super::{RestirDiSettings, STAGE_SHADING};
 use crate::integrators::domain::Domain;
 
+/// What the BSDF samples at shading need: the candidates' light sampler and counts, and the
+/// iteration's random streams.
+#[derive(Clone, Copy)]
+pub(crate) struct BsdfAtShading<'a> {
+    pub sampler: &'a dyn LightSampler,
+    pub settings: &'a RestirDiSettings,
+    pub view: &'a View<'a>,
+    pub iteration: u32,
+    /// A test-only scale of the BSDF samples' MIS weights (1 = correct), the negative control
+    /// of the tests that hold this combination unbiased.
+    #[cfg(test)]
+    pub fault: f32,
+}
+
 /// Stage 6 over the image: every pixel's estimate (emission seen by the camera and direct
-/// light) into `direct`, row-major. Returns the rays traced and saved.
+/// light) into `direct`, row-major; with `bsdf`, the BSDF samples at shading too. Returns the
+/// rays traced and saved.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn pass(
     world: &World,
@@ -26,6 +55,7 @@ pub(crate) fn pass(
     reservoirs: &[DiReservoir],
     cache: &mut VisibilityCache,
     policy: &CachePolicy,
+    bsdf: Option<BsdfAtShading<'_>>,
     direct: &mut [Vec3],
 ) -> VisibilityCounters {
     let width = width as usize;
@@ -41,38 +71,138 @@ pub(crate) fn pass(
                 let cache = cache_row.as_deref_mut().map(|c| &mut c[x]);
                 let domain = domains[pixel].as_ref();
                 let r = &reservoirs[pixel];
-                *out = shade(world, &gbuffer[pixel], domain, r, cache, policy, &mut vis);
+                let texel = &gbuffer[pixel];
+                *out = texel.emission;
+                let Some(domain) = domain else {
+                    continue;
+                };
+                let mis = bsdf.map(|b| Mis::new(b, domain));
+                *out += light_sample(
+                    world,
+                    texel,
+                    domain,
+                    r,
+                    mis.as_ref(),
+                    cache,
+                    policy,
+                    &mut vis,
+                );
+                if let (Some(b), Some(mis)) = (&bsdf, &mis) {
+                    let mut rng = b.view.stage_sampler(pixel, STAGE_SHADING, b.iteration);
+                    let l = bsdf_samples(world, domain, mis, &mut rng, &mut vis);
+                    #[cfg(test)]
+                    let l = l * b.fault;
+                    *out += l;
+                }
             }
             vis
         })
         .reduce(VisibilityCounters::default, VisibilityCounters::add)
 }
 
-/// The radiance estimate of one pixel.
-pub(crate) fn shade(
+/// The balance heuristic between the light candidates and the BSDF samples at one domain.
+struct Mis<'a> {
+    sampler: &'a dyn LightSampler,
+    ctx: LightContext,
+    /// `M_l`, the domain's light candidates.
+    m_l: f32,
+    /// `M_b`, its BSDF samples.
+    m_b: f32,
+}
+
+impl<'a> Mis<'a> {
+    fn new(b: BsdfAtShading<'a>, domain: &Domain) -> Self {
+        Mis {
+            sampler: b.sampler,
+            ctx: LightContext::surface(domain.p, domain.ng),
+            m_l: b.settings.candidates as f32,
+            m_b: b.settings.bsdf_samples(domain.glossy) as f32,
+        }
+    }
+
+    /// `(M_l p_light(y), M_b p_bsdf(y))` at the light point `y` (integrand `c`), both in its
+    /// measure.
+    fn densities(
+        &self,
+        world: &World,
+        domain: &Domain,
+        y: &LightPoint,
+        emission: Option<&TriangleEmission>,
+        c: &Contribution,
+    ) -> (f32, f32) {
+        let p_light = self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y);
+        let p_bsdf = if self.m_b > 0.0 {
+            domain.pdf_bsdf_area(world, y, emission, c)
+        } else {
+            0.0
+        };
+        (self.m_l * p_light, self.m_b * p_bsdf)
+    }
+}
+
+/// The final reservoir's contribution `f(y) · W` at `domain`, times the light strategy's MIS
+/// weight `m_l(y)` when BSDF samples are combined at shading.
+#[allow(clippy::too_many_arguments)]
+fn light_sample(
     world: &World,
     texel: &GBufferTexel,
-    domain: Option<&Domain>,
+    domain: &Domain,
     r: &DiReservoir,
+    mis: Option<&Mis<'_>>,
     cache: Option<&mut CacheEntry>,
     policy: &CachePolicy,
     counters: &mut VisibilityCounters,
 ) -> Vec3 {
-    let mut l = texel.emission;
-    let Some(domain) = domain else {
-        return l;
-    };
     let big_w = r.reservoir.big_w;
     if big_w <= 0.0 || big_w.is_nan() {
-        return l;
+        return Vec3::ZERO;
     }
     let Some((y, c)) = r.contribution_at(world, domain) else {
-        return l;
+        return Vec3::ZERO;
     };
     let visible =
         r.visible || visible_at_pixel(world, domain, texel.depth, &y, &c, cache, policy, counters);
-    if visible {
-        l += c.f * big_w;
+    if !visible {
+        return Vec3::ZERO;
+    }
+    let m_light = mis.map_or(1.0, |mis| {
+        let emission = r.reservoir.y.and_then(|s| s.emission);
+        let (light, bsdf) = mis.densities(world, domain, &y, emission.as_ref(), &c);
+        if bsdf > 0.0 {
+            light / (light + bsdf)
+        } else {
+            1.0
+        }
+    });
+    c.f * big_w * m_light
+}
+
+/// The domain's BSDF samples at shading, each `f(x) / (M_l p_light(x) + M_b p_bsdf(x))` where
+/// its ray (which meets alpha as shadow rays do) reaches an emitter or the environment.
+fn bsdf_samples(
+    world: &World,
+    domain: &Domain,
+    mis: &Mis<'_>,
+    rng: &mut impl Sampler,
+    counters: &mut VisibilityCounters,
+) -> Vec3 {
+    let mut l = Vec3::ZERO;
+    for j in 0..mis.m_b as u32 {
+        rng.start_dimension(3 * j);
+        let u_lobe = rng.next_f32();
+        let u = rng.next_vec2();
+        let point = bsdf_candidate(world, domain, u_lobe, u, Stop::Any, &mut counters.rays);
+        let Some(point) = point else {
+            continue;
+        };
+        let emission = world.lights.emission(&world.scene, &point);
+        let Some(c) = domain.contribution_of(world, &point, emission.as_ref()) else {
+            continue;
+        };
+        let (light, bsdf) = mis.densities(world, domain, &point, emission.as_ref(), &c);
+        if bsdf > 0.0 {
+            l += c.f / (light + bsdf);
+        }
     }
     l
 }

@@ -42,7 +42,7 @@ pub struct RestirDiStats {
     pub visibility_rays: u64,
     /// Shadow rays traced inside MIS weights (ray-traced bias correction).
     pub mis_shadow_rays: u64,
-    /// Shadow rays of shading.
+    /// Rays of shading: its shadow rays and the BSDF samples combined there.
     pub shading_rays: u64,
     /// Shadow rays the visibility cache saved (not traced, so not in [`Self::rays`]).
     pub cache_saved_rays: u64,

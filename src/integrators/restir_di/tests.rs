@@ -30,16 +30,34 @@ const RUNS: u64 = 160;
 /// Iterations of each ReSTIR run (enough for temporal reuse to carry history).
 const ITERATIONS: u32 = 4;
 
+/// A corruption of the estimator, to show that the tests can fail.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Fault {
+    /// The MIS weights of reuse.
+    Mis(MisFault),
+    /// The BSDF samples' MIS weights at shading, scaled by this factor.
+    BsdfAtShading(f32),
+}
+
+impl From<MisFault> for Fault {
+    fn from(f: MisFault) -> Self {
+        Fault::Mis(f)
+    }
+}
+
 /// Per-pixel luminance of the mean image of one run; iteration i sees `cameras[i % len]`.
 fn restir_run(
     world: &World,
     s: &RenderSettings,
     cameras: &[Camera],
     rs: &RestirDiSettings,
-    fault: MisFault,
+    fault: Fault,
 ) -> Vec<f64> {
     let mut integrator = Restir::new(world, rs.clone(), None).expect("valid settings");
-    integrator.di_mut().set_fault(fault);
+    match fault {
+        Fault::Mis(f) => integrator.di_mut().set_fault(f),
+        Fault::BsdfAtShading(scale) => integrator.di_mut().set_bsdf_fault(scale),
+    }
     let mut film = Film::new(s.width, s.height, s.aovs).expect("film");
     let Budget::Samples(n) = s.budget else {
         unreachable!("tests use sample budgets")
@@ -79,8 +97,9 @@ fn restir_runs(
     r: &Reference,
     rs: &RestirDiSettings,
     iterations: u32,
-    fault: MisFault,
+    fault: impl Into<Fault>,
 ) -> Vec<Vec<f64>> {
+    let fault = fault.into();
     (0..RUNS)
         .into_par_iter()
         .map(|seed| {
@@ -165,22 +184,35 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             2 * ITERATIONS,
         ));
     }
-    out.push((
-        "pairwise, 2 BSDF candidates, radius 3".to_string(),
-        RestirDiSettings {
-            bsdf_candidates: 2,
-            radius: 3.0,
-            temporal: true,
-            ..RestirDiSettings::default()
-        },
-        2 * ITERATIONS,
-    ));
+    // BSDF candidates in the reservoirs (visibility in every target) and at shading. At shading
+    // the glossy scene's floor is lit mostly by BSDF samples, which are not reused: without
+    // temporal reuse, whose correlated iterations leave the runs too noisy there for the
+    // required precision.
+    for (mode, strategy, temporal) in [
+        (BiasCorrection::Pairwise, BsdfStrategy::Resampled, true),
+        (BiasCorrection::Pairwise, BsdfStrategy::Shading, false),
+        (BiasCorrection::Talbot, BsdfStrategy::Shading, false),
+    ] {
+        out.push((
+            format!("{mode}, 2 BSDF candidates {strategy}, radius 3"),
+            RestirDiSettings {
+                bias_correction: mode,
+                bsdf_candidates: 2,
+                bsdf_strategy: strategy,
+                radius: 3.0,
+                temporal,
+                ..RestirDiSettings::default()
+            },
+            2 * ITERATIONS,
+        ));
+    }
     // BSDF candidates at glossy hits only: filtered targets at domains without BSDF candidates.
     out.push((
-        "pairwise, BSDF candidates at glossy hits only, radius 3".to_string(),
+        "pairwise, BSDF candidates resampled at glossy hits only, radius 3".to_string(),
         RestirDiSettings {
             bsdf_candidates: 0,
             glossy_bsdf_candidates: 3,
+            bsdf_strategy: BsdfStrategy::Resampled,
             radius: 3.0,
             ..RestirDiSettings::default()
         },
@@ -628,6 +660,20 @@ fn a_dim_softbox_among_bright_lamps_is_found() {
     assert!(
         (m - m_ref).abs() > 0.05 * m_ref || se > 0.05 * m_ref,
         "light candidates alone found the softbox: {m:.5} ± {se:.1e} against {m_ref:.5}"
+    );
+    // The negative control of the MIS at shading: the BSDF samples, which light the floor
+    // here, weighted 3% low. The same comparison must catch it.
+    assert_eq!(rs.bsdf_strategy, BsdfStrategy::Shading);
+    let runs = restir_runs(&r, &rs, 4 * ITERATIONS, Fault::BsdfAtShading(0.97));
+    let (worst, rel, f) = compare_runs(&r, &runs, true, 0.006);
+    println!(
+        "softbox / BSDF samples' weights × 0.97: relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
+    );
+    assert!(
+        !f.is_empty(),
+        "BSDF weights × 0.97 were not caught: relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
     );
 }
 
