@@ -122,12 +122,14 @@ typedef enum restir_bias_correction {
 // Where ReSTIR DI's BSDF samples meet its light candidates (the `bsdf_strategy` field).
 // Stable values.
 typedef enum restir_bsdf_strategy {
+  // RESTIR_BSDF_STRATEGY_RESAMPLED at glossy hits, RESTIR_BSDF_STRATEGY_SHADING elsewhere.
+  RESTIR_BSDF_STRATEGY_AUTO = 0,
   // MIS-combined with the final light sample at shading; not reused, and reuse needs no
   // shadow rays.
-  RESTIR_BSDF_STRATEGY_SHADING = 0,
+  RESTIR_BSDF_STRATEGY_SHADING = 1,
   // RIS candidates in the initial reservoirs, reused by neighbours; every target then
   // includes visibility.
-  RESTIR_BSDF_STRATEGY_RESAMPLED = 1,
+  RESTIR_BSDF_STRATEGY_RESAMPLED = 2,
 } restir_bsdf_strategy;
 
 // How a material's base colour alpha shapes its surface (the `alpha_mode` field of
@@ -189,7 +191,7 @@ typedef struct restir_di_settings {
   // with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
   // the library turns them off itself, as the command line does). Default 1.
   uint32_t light_tiles;
-  // A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_SHADING. (Appended in
+  // A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_AUTO. (Appended in
   // version 2: a caller whose `struct_size` ends before it gets the default.)
   uint32_t bsdf_strategy;
 } restir_di_settings;
@@ -322,13 +324,14 @@ typedef struct restir_render_stats {
   uint32_t restir_gi;
   // ReSTIR DI: camera rays of the G-buffer.
   uint64_t di_primary_rays;
-  // ReSTIR DI: rays of the BSDF candidates.
+  // ReSTIR DI: rays of the BSDF candidates resampled into the initial reservoirs.
   uint64_t di_bsdf_candidate_rays;
   // ReSTIR DI: shadow rays of visibility reuse.
   uint64_t di_visibility_rays;
   // ReSTIR DI: shadow rays of the unbiased reuse weights.
   uint64_t di_mis_shadow_rays;
-  // ReSTIR DI: shadow rays of the final shading.
+  // ReSTIR DI: rays of the final shading (its shadow rays, and the BSDF samples combined at
+  // shading).
   uint64_t di_shading_rays;
   // ReSTIR DI: shadow rays the visibility cache saved.
   uint64_t di_cache_saved_rays;

@@ -182,8 +182,8 @@ settings_args! { DiArgs for RestirDiSettings {
     /// ReSTIR DI: initial BSDF candidates per pixel where the first hit is glossy (GGX α < 0.2).
     glossy_bsdf_candidates => glossy_bsdf_candidates: u32,
     /// ReSTIR DI: where the BSDF candidates meet the light candidates: shading (MIS-combined
-    /// with the final light sample, not reused) or resampled (RIS candidates, reused, with
-    /// visibility in every target).
+    /// with the final light sample, not reused), resampled (RIS candidates, reused, with
+    /// visibility in every target) or auto (resampled at glossy hits, shading elsewhere).
     bsdf_strategy => bsdf_strategy: integrators::BsdfStrategy,
     /// ReSTIR DI: shadow-test the initial sample (true/false; BSDF candidates imply it).
     visibility_reuse => visibility_reuse: bool,

@@ -448,7 +448,7 @@ impl BenchReport {
 }
 
 /// The initial candidates of `r` in words, e.g. `32 light candidates` or `32 light and 1 BSDF
-/// candidates (4 BSDF at glossy hits), BSDF combined at shading`.
+/// candidates (4 BSDF at glossy hits), BSDF combined at shading` (the shading strategy).
 pub fn describe_candidates(r: &RestirDiSettings) -> String {
     let base = match r.bsdf_candidates {
         0 => format!("{} light candidates", r.candidates),
@@ -463,6 +463,7 @@ pub fn describe_candidates(r: &RestirDiSettings) -> String {
         return base;
     }
     match r.bsdf_strategy {
+        BsdfStrategy::Auto => format!("{base}, BSDF resampled at glossy hits, else at shading"),
         BsdfStrategy::Shading => format!("{base}, BSDF combined at shading"),
         BsdfStrategy::Resampled => format!("{base}, BSDF resampled"),
     }
@@ -687,10 +688,10 @@ mod tests {
     fn header_states_the_restir_settings() {
         let md = fake_report().to_markdown();
         for needle in [
-            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading)",
-            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading, visibility reuse off, \
+            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading)",
+            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, visibility reuse off, \
              temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
-            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading, \
+            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, \
              visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
@@ -720,7 +721,7 @@ mod tests {
         };
         assert_eq!(
             describe_restir(&other),
-            "8 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF combined at shading, visibility reuse off, temporal reuse on with M cap 5, \
+            "8 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, visibility reuse off, temporal reuse on with M cap 5, \
              2 spatial passes of 3 neighbours in 5 px, visibility cache on, uniform light sampler"
         );
         let none = RestirDiSettings {

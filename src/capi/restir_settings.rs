@@ -28,12 +28,14 @@ pub enum restir_bias_correction {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[allow(clippy::enum_variant_names)]
 pub enum restir_bsdf_strategy {
+    /// RESTIR_BSDF_STRATEGY_RESAMPLED at glossy hits, RESTIR_BSDF_STRATEGY_SHADING elsewhere.
+    RESTIR_BSDF_STRATEGY_AUTO = 0,
     /// MIS-combined with the final light sample at shading; not reused, and reuse needs no
     /// shadow rays.
-    RESTIR_BSDF_STRATEGY_SHADING = 0,
+    RESTIR_BSDF_STRATEGY_SHADING = 1,
     /// RIS candidates in the initial reservoirs, reused by neighbours; every target then
     /// includes visibility.
-    RESTIR_BSDF_STRATEGY_RESAMPLED = 1,
+    RESTIR_BSDF_STRATEGY_RESAMPLED = 2,
 }
 
 /// ReSTIR DI options (the `restir render` flags of the same names). Fill with
@@ -73,7 +75,7 @@ pub struct restir_di_settings {
     /// with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
     /// the library turns them off itself, as the command line does). Default 1.
     pub light_tiles: u32,
-    /// A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_SHADING. (Appended in
+    /// A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_AUTO. (Appended in
     /// version 2: a caller whose `struct_size` ends before it gets the default.)
     pub bsdf_strategy: u32,
 }
@@ -126,6 +128,7 @@ fn bias_correction(v: u32, what: &str) -> Result<BiasCorrection, CapiError> {
 
 fn bsdf_strategy_code(b: BsdfStrategy) -> u32 {
     (match b {
+        BsdfStrategy::Auto => restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_AUTO,
         BsdfStrategy::Shading => restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_SHADING,
         BsdfStrategy::Resampled => restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED,
     }) as u32
@@ -137,7 +140,7 @@ fn bsdf_strategy(v: u32, what: &str) -> Result<BsdfStrategy, CapiError> {
         .find(|&b| bsdf_strategy_code(b) == v)
         .ok_or_else(|| {
             CapiError::InvalidArgument(format!(
-                "{what} {v} is not a restir_bsdf_strategy (0 shading, 1 resampled)"
+                "{what} {v} is not a restir_bsdf_strategy (0 auto, 1 shading, 2 resampled)"
             ))
         })
 }

@@ -479,10 +479,10 @@ fn invalid_restir_options_are_rejected_with_their_reason() {
         ),
         (
             "unknown BSDF strategy",
-            |_, d, _| d.bsdf_strategy = 2,
+            |_, d, _| d.bsdf_strategy = 3,
             true,
             invalid,
-            "restir_di_settings.bsdf_strategy 2",
+            "restir_di_settings.bsdf_strategy 3",
         ),
         (
             "unknown bias correction",

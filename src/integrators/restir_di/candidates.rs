@@ -67,7 +67,7 @@ pub(crate) fn pass(
                     continue;
                 };
                 let mut rng = view.stage_sampler(pixel, STAGE_CANDIDATES, iteration);
-                let bsdf_candidates = if settings.resampled_bsdf_candidates() {
+                let bsdf_candidates = if settings.resampled_at(domain.glossy) {
                     settings.bsdf_samples(domain.glossy)
                 } else {
                     0

@@ -7,16 +7,18 @@
 //! 1. [`gbuffer`](crate::integrators::gbuffer) and [`domain`](crate::integrators::domain): one
 //!    jittered primary hit per pixel, the emission seen by the camera, and the pixel's shading
 //!    domain;
-//! 2. `light_tiles` and `candidates`: `candidates` light samples (and optionally
-//!    `bsdf_candidates`) per pixel, RIS with the unshadowed target p̂ = luminance(f_s · L_e · G);
-//!    light candidates come from presampled tiles of light points (`light_tiles`) unless
-//!    `light_tiles` is off;
-//! 3. `visibility`: when enabled, `W = 0` for an occluded selected sample;
+//! 2. `light_tiles` and `candidates`: `candidates` light samples (and, where `bsdf_strategy`
+//!    resamples them, `bsdf_candidates`) per pixel, RIS with the unshadowed target
+//!    p̂ = luminance(f_s · L_e · G); light candidates come from presampled tiles of light points
+//!    (`light_tiles`) unless `light_tiles` is off;
+//! 3. `visibility`: at the domains whose targets include visibility, `W = 0` for an occluded
+//!    selected sample;
 //! 4. [`temporal`](crate::integrators::reuse::temporal): the previous iteration's final
 //!    reservoir at the reprojected pixel;
 //! 5. [`spatial`](crate::integrators::reuse::spatial): `spatial_passes` ping-pong passes over
 //!    `spatial_samples` neighbours;
-//! 6. `shade`: `f_q(y) · W` with one shadow ray.
+//! 6. `shade`: `f_q(y) · W` with one shadow ray, and the BSDF samples combined at shading
+//!    (docs/restir.md §10) where they are not resampled.
 //!
 //! Stages 4 and 5 are the generic reuse passes of [`crate::integrators::reuse`]; DI supplies
 //! its sample, target and (identity) shift in `shift`. `settings` holds the options and their
@@ -33,9 +35,10 @@
 //! # Bias correction and visibility
 //! [`BiasCorrection::None`] weighs inputs by confidence (1/M): biased where domains differ.
 //! [`BiasCorrection::Talbot`] (generalised balance heuristic, O(k²) target evaluations) and
-//! [`BiasCorrection::Pairwise`] (O(k)) are unbiased. When the domains' supports are filtered by
-//! visibility (`visibility_reuse`, or BSDF candidates, which are visible by construction), the
-//! target of each domain becomes `p̂ · V` and the unbiased modes trace the shadow rays those
+//! [`BiasCorrection::Pairwise`] (O(k)) are unbiased. When a domain's support is filtered by
+//! visibility (`visibility_reuse`, or resampled BSDF candidates, which are visible by
+//! construction: at every domain with [`BsdfStrategy::Resampled`], at the glossy ones with
+//! [`BsdfStrategy::Auto`]), its target becomes `p̂ · V` and the unbiased modes trace the shadow rays those
 //! weights need ("ray-traced" bias correction): for pairwise two per neighbour, for Talbot one
 //! per (input, other domain) pair, none for a sample at its own domain whose visibility is known.
 //! They are counted in the render's ray counter and in [`RestirDiStats::mis_shadow_rays`]. The
@@ -198,7 +201,10 @@ impl<'w> RestirDi<'w> {
         }
         let rays_before = self.stats.rays();
         let (world, settings, reuse) = (self.world, &self.settings, &self.reuse);
-        let technique = shift::DiShift { world };
+        let technique = shift::DiShift {
+            world,
+            glossy_filtered: settings.glossy_filtered(),
+        };
         let policy = self.cache_policy(iteration);
         let (stats, reservoirs) = (&mut self.stats, &mut self.reservoirs);
         let seconds = &mut stats.pass_seconds;
@@ -218,8 +224,8 @@ impl<'w> RestirDi<'w> {
         );
         clock.lap(&mut seconds.initial_candidates);
 
-        // 3. Visibility reuse.
-        if settings.filtered() {
+        // 3. Visibility reuse, at the domains whose targets include visibility.
+        if settings.any_filtered() {
             let vis = visibility::pass(
                 world,
                 view.width,
@@ -228,6 +234,7 @@ impl<'w> RestirDi<'w> {
                 &mut reservoirs.current,
                 &mut self.cache,
                 &policy,
+                |glossy| settings.filtered_at(glossy),
             );
             stats.visibility_rays += vis.rays;
             stats.cache_saved_rays += vis.saved;

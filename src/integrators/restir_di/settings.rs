@@ -10,10 +10,13 @@ use crate::lights::LightSamplerKind;
 /// Where ReSTIR DI's BSDF samples meet its light candidates (docs/restir.md §3, §10).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum BsdfStrategy {
+    /// [`Self::Resampled`] at glossy hits, [`Self::Shading`] at the others: only the glossy
+    /// domains' targets include visibility. The default.
+    #[default]
+    Auto,
     /// MIS-combined with the final light sample at shading (the balance heuristic of a path
     /// tracer's light and BSDF sampling): not reused, and the reservoirs' targets stay
-    /// unshadowed, so reuse needs no shadow rays. The default.
-    #[default]
+    /// unshadowed, so reuse needs no shadow rays.
     Shading,
     /// As RIS candidates in the initial reservoir, which neighbours then reuse; they are
     /// visible by construction, so every target includes visibility and the unbiased MIS
@@ -23,16 +26,21 @@ pub enum BsdfStrategy {
 
 /// A BSDF-strategy name that is not `shading` or `resampled`.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
-#[error("unknown BSDF strategy '{0}' (expected 'shading' or 'resampled')")]
+#[error("unknown BSDF strategy '{0}' (expected 'auto', 'shading' or 'resampled')")]
 pub struct UnknownBsdfStrategy(pub String);
 
 impl BsdfStrategy {
     /// Every strategy, in the order the CLI lists them.
-    pub const ALL: [BsdfStrategy; 2] = [BsdfStrategy::Shading, BsdfStrategy::Resampled];
+    pub const ALL: [BsdfStrategy; 3] = [
+        BsdfStrategy::Auto,
+        BsdfStrategy::Shading,
+        BsdfStrategy::Resampled,
+    ];
 
     /// The name parsed by [`FromStr`].
     pub fn name(self) -> &'static str {
         match self {
+            BsdfStrategy::Auto => "auto",
             BsdfStrategy::Shading => "shading",
             BsdfStrategy::Resampled => "resampled",
         }
@@ -48,7 +56,7 @@ impl fmt::Display for BsdfStrategy {
 impl FromStr for BsdfStrategy {
     type Err = UnknownBsdfStrategy;
 
-    /// Parses `shading` or `resampled` (case-insensitive, surrounding spaces ignored).
+    /// Parses `auto`, `shading` or `resampled` (case-insensitive, surrounding spaces ignored).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let t = s.trim();
         BsdfStrategy::ALL
@@ -74,7 +82,8 @@ pub struct RestirDiSettings {
     pub candidates: u32,
     /// BSDF samples per pixel, MIS-combined with the light candidates (balance heuristic in
     /// area measure) where `bsdf_strategy` says: at shading, or as initial candidates (which
-    /// implies the visibility test).
+    /// implies the visibility test at the domains that draw them, or at every domain with
+    /// [`BsdfStrategy::Resampled`]).
     pub bsdf_candidates: u32,
     /// Initial BSDF candidates per pixel where the primary hit is glossy
     /// ([`SurfaceParams::is_glossy`](crate::materials::SurfaceParams::is_glossy)), in place of
@@ -139,8 +148,15 @@ impl Default for RestirDiSettings {
             // 0.0165). On the glossy test scene (a metal floor of α = 0.09) the error did not
             // change while 4 and 8 cost 5% and 11% more time: 4 is the compromise.
             glossy_bsdf_candidates: 4,
-            // MEASURED_BSDF_STRATEGY
-            bsdf_strategy: BsdfStrategy::Shading,
+            // Resampled at glossy hits, at shading elsewhere. Equal-time relMSE of the direct
+            // light, medians of 3 seeds (shading / resampled / auto): the glossy test scene
+            // (metal floor, 320x180, 6 s) 9.7e-4 / 6.6e-4 / 5.9e-4; the default scene
+            // (320x180, 8 s) 3.7e-3 / 4.0e-3 / 3.9e-3; the benchmark plaza (160x90, 3 s, no
+            // glossy surface, so auto = shading) 0.187 / 0.197 of the path tracer's at 1k
+            // lights and 0.090 / 0.113 at 32k. Resampling pays on a glossy floor, where the
+            // reuse of what BSDF samples find matters; elsewhere the shadow rays it costs in
+            // reuse (visibility enters every target) do not.
+            bsdf_strategy: BsdfStrategy::Auto,
             light_sampler: LightSamplerKind::Power,
             // A candidate pass whose cost does not grow with the light count (measured in the
             // benchmark: 70.6 ms against 279.5 ms at a million lights).
@@ -217,21 +233,54 @@ impl RestirDiSettings {
         Ok(())
     }
 
-    /// Whether the domains' supports are visibility-filtered (docs/restir.md §4): visibility
-    /// reuse zeroes occluded samples, and BSDF candidates are visible by construction (the
-    /// targets of every domain then include visibility, also of those without BSDF candidates).
+    /// Whether every domain's support is visibility-filtered (docs/restir.md §4): visibility
+    /// reuse zeroes occluded samples, and resampled BSDF candidates are visible by construction
+    /// (the targets of every domain then include visibility, also of those without BSDF
+    /// candidates). With [`BsdfStrategy::Auto`] only the glossy domains' are
+    /// ([`Self::filtered_at`]).
     pub(crate) fn filtered(&self) -> bool {
-        self.visibility_reuse || self.resampled_bsdf_candidates()
+        self.visibility_reuse
+            || (self.bsdf_strategy == BsdfStrategy::Resampled && self.any_bsdf_samples())
     }
 
-    /// Whether BSDF samples enter the initial reservoirs as candidates.
-    pub(crate) fn resampled_bsdf_candidates(&self) -> bool {
-        self.bsdf_strategy == BsdfStrategy::Resampled && self.any_bsdf_samples()
+    /// Whether the support of a domain (`glossy` or not) is visibility-filtered.
+    pub(crate) fn filtered_at(&self, glossy: bool) -> bool {
+        self.filtered() || self.resampled_at(glossy)
     }
 
-    /// Whether BSDF samples are traced and combined at shading.
+    /// Whether the glossy domains' supports are filtered while the others' need not be (the
+    /// [`BsdfStrategy::Auto`] case that reuse must know per domain).
+    pub(crate) fn glossy_filtered(&self) -> bool {
+        self.resampled_at(true) && !self.filtered()
+    }
+
+    /// Whether any domain's support may be visibility-filtered (the visibility pass runs).
+    pub(crate) fn any_filtered(&self) -> bool {
+        self.filtered_at(false) || self.filtered_at(true)
+    }
+
+    /// Whether a domain (`glossy` or not) streams its BSDF samples into its initial reservoir.
+    pub(crate) fn resampled_at(&self, glossy: bool) -> bool {
+        let resampled = match self.bsdf_strategy {
+            BsdfStrategy::Resampled => true,
+            BsdfStrategy::Shading => false,
+            BsdfStrategy::Auto => glossy,
+        };
+        resampled && self.bsdf_samples(glossy) > 0
+    }
+
+    /// The BSDF samples a domain (`glossy` or not) combines at shading.
+    pub(crate) fn shading_bsdf_samples(&self, glossy: bool) -> u32 {
+        if self.resampled_at(glossy) {
+            0
+        } else {
+            self.bsdf_samples(glossy)
+        }
+    }
+
+    /// Whether any domain combines BSDF samples at shading.
     pub(crate) fn bsdf_at_shading(&self) -> bool {
-        self.bsdf_strategy == BsdfStrategy::Shading && self.any_bsdf_samples()
+        self.shading_bsdf_samples(false) > 0 || self.shading_bsdf_samples(true) > 0
     }
 
     fn any_bsdf_samples(&self) -> bool {

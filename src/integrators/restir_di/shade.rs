@@ -76,7 +76,9 @@ pub(crate) fn pass(
                 let Some(domain) = domain else {
                     continue;
                 };
-                let mis = bsdf.map(|b| Mis::new(b, domain));
+                let mis = bsdf
+                    .filter(|b| b.settings.shading_bsdf_samples(domain.glossy) > 0)
+                    .map(|b| Mis::new(b, domain));
                 *out += light_sample(
                     world,
                     texel,
@@ -116,7 +118,7 @@ impl<'a> Mis<'a> {
             sampler: b.sampler,
             ctx: LightContext::surface(domain.p, domain.ng),
             m_l: b.settings.candidates as f32,
-            m_b: b.settings.bsdf_samples(domain.glossy) as f32,
+            m_b: b.settings.shading_bsdf_samples(domain.glossy) as f32,
         }
     }
 

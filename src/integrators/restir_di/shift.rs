@@ -49,6 +49,9 @@ impl DiReservoir {
 pub(crate) struct DiShift<'w> {
     /// The world the shadow rays are traced in.
     pub world: &'w World,
+    /// Whether the glossy domains' targets include visibility (their BSDF candidates are
+    /// resampled) while the others' need not ([`super::RestirDiSettings::glossy_filtered`]).
+    pub glossy_filtered: bool,
 }
 
 impl Resampling for DiShift<'_> {
@@ -76,6 +79,10 @@ impl Resampling for DiShift<'_> {
     fn visible(&self, at: &Domain, shifted: &Shifted<DiSample, Contribution>) -> bool {
         at.visible(self.world, &shifted.sample.point, &shifted.eval)
     }
+
+    fn filtered(&self, domain: &Domain) -> bool {
+        self.glossy_filtered && domain.glossy
+    }
 }
 
 #[cfg(test)]
@@ -94,12 +101,24 @@ mod tests {
     use crate::scene::{generate, Scene};
     use glam::Vec2;
 
+    /// Which domains' targets include visibility.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    enum Filtering {
+        None,
+        All,
+        /// The glossy ones only (`BsdfStrategy::Auto`).
+        Glossy,
+    }
+
     /// `(worst |Σ m_i − 1|, cases off by more than 1e-4, cases checked)` on `scene`.
-    fn check(scene: Scene, mode: BiasCorrection, filtered: bool) -> (f32, usize, usize) {
+    fn check(scene: Scene, mode: BiasCorrection, filtering: Filtering) -> (f32, usize, usize) {
         let world = World::new(scene).expect("world");
         let domains = crate::integrators::domain::test_domains(&world);
-        let technique = DiShift { world: &world };
-        let params = ReuseParams::for_weights(mode, filtered);
+        let technique = DiShift {
+            world: &world,
+            glossy_filtered: filtering == Filtering::Glossy,
+        };
+        let params = ReuseParams::for_weights(mode, filtering == Filtering::All);
         let lights = &world.lights;
         let mut rng = Rng::new(2020, 7);
         let mut tally = UnitSumTally::default();
@@ -118,7 +137,8 @@ mod tests {
             let Some(s0) = technique.shift(&sample, picked[0], picked[0]) else {
                 continue;
             };
-            if filtered && !technique.visible(picked[0], &s0) {
+            let filtered0 = params.filtered || technique.filtered(picked[0]);
+            if filtered0 && !technique.visible(picked[0], &s0) {
                 continue;
             }
             let reservoirs: Vec<DiReservoir> = picked
@@ -146,18 +166,18 @@ mod tests {
                 _ => generate::punctual_lights(),
             };
             for mode in [BiasCorrection::Talbot, BiasCorrection::Pairwise] {
-                for filtered in [false, true] {
-                    let (worst, off, checked) = check(scene(), mode, filtered);
+                for filtering in [Filtering::None, Filtering::All, Filtering::Glossy] {
+                    let (worst, off, checked) = check(scene(), mode, filtering);
                     assert!(checked > 500, "{name}: only {checked} cases");
                     assert!(
                         off == 0,
-                        "{name}, {mode}, visibility in the targets {filtered}: Σ m_i ≠ 1 in \
+                        "{name}, {mode}, visibility in the targets {filtering:?}: Σ m_i ≠ 1 in \
                          {off} of {checked} cases (worst {worst:.2e}), expected 1 within 1e-4"
                     );
                 }
             }
             // The negative control: 1/M weighs domains that cannot produce the sample.
-            let (worst, off, checked) = check(scene(), BiasCorrection::None, false);
+            let (worst, off, checked) = check(scene(), BiasCorrection::None, Filtering::None);
             assert!(
                 off > checked / 20,
                 "{name}, 1/M: expected Σ m_i ≠ 1 in many cases, got {off} of {checked} \

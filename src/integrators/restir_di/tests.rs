@@ -184,14 +184,15 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             2 * ITERATIONS,
         ));
     }
-    // BSDF candidates in the reservoirs (visibility in every target) and at shading. At shading
+    // BSDF candidates in the reservoirs (visibility in every target), at shading, and resampled
+    // at glossy hits only (visibility in their targets only). At shading
     // the glossy scene's floor is lit mostly by BSDF samples, which are not reused: without
     // temporal reuse, whose correlated iterations leave the runs too noisy there for the
     // required precision.
     for (mode, strategy, temporal) in [
         (BiasCorrection::Pairwise, BsdfStrategy::Resampled, true),
         (BiasCorrection::Pairwise, BsdfStrategy::Shading, false),
-        (BiasCorrection::Talbot, BsdfStrategy::Shading, false),
+        (BiasCorrection::Talbot, BsdfStrategy::Auto, false),
     ] {
         out.push((
             format!("{mode}, 2 BSDF candidates {strategy}, radius 3"),
@@ -663,7 +664,7 @@ fn a_dim_softbox_among_bright_lamps_is_found() {
     );
     // The negative control of the MIS at shading: the BSDF samples, which light the floor
     // here, weighted 3% low. The same comparison must catch it.
-    assert_eq!(rs.bsdf_strategy, BsdfStrategy::Shading);
+    assert!(rs.bsdf_at_shading());
     let runs = restir_runs(&r, &rs, 4 * ITERATIONS, Fault::BsdfAtShading(0.97));
     let (worst, rel, f) = compare_runs(&r, &runs, true, 0.006);
     println!(

@@ -20,9 +20,11 @@ use super::shift::DiReservoir;
 use super::target::{same_point, Contribution};
 use crate::integrators::domain::Domain;
 
-/// Stage 3 over the image: each initial reservoir's sample is shadow-tested from its pixel
-/// (through the cache, see the module docs); an occluded sample gets `W = 0`, a visible one is
-/// marked visible. Returns the rays traced and saved.
+/// Stage 3 over the image: at each domain whose support is visibility-filtered (`filtered_at`
+/// of its glossiness), the initial reservoir's sample is shadow-tested from its pixel (through
+/// the cache, see the module docs); an occluded sample gets `W = 0`, a visible one is marked
+/// visible. Returns the rays traced and saved.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn pass(
     world: &World,
     width: u32,
@@ -31,6 +33,7 @@ pub(crate) fn pass(
     reservoirs: &mut [DiReservoir],
     cache: &mut VisibilityCache,
     policy: &CachePolicy,
+    filtered_at: impl Fn(bool) -> bool + Sync,
 ) -> VisibilityCounters {
     let width = width as usize;
     let rows = reservoirs.len() / width.max(1);
@@ -43,7 +46,7 @@ pub(crate) fn pass(
             for (x, r) in row.iter_mut().enumerate() {
                 let pixel = y * width + x;
                 let cache = cache_row.as_deref_mut().map(|c| &mut c[x]);
-                let Some(domain) = &domains[pixel] else {
+                let Some(domain) = domains[pixel].as_ref().filter(|d| filtered_at(d.glossy)) else {
                     continue;
                 };
                 let contribution = (r.reservoir.big_w > 0.0)

@@ -60,7 +60,8 @@ pub(crate) enum MisFault {
 struct Targets<'t, 'a, R: Resampling> {
     technique: &'t R,
     inputs: &'a [ReuseInput<'a, R>],
-    filtered: bool,
+    /// Whether input j's domain's target includes visibility.
+    filtered: [bool; MAX_INPUTS],
     cache: [[f32; MAX_INPUTS]; MAX_INPUTS],
     /// `shift_{i→0}(y_i)`, the samples as the canonical domain receives them, with their
     /// target `T_0` (without the Jacobian).
@@ -69,12 +70,23 @@ struct Targets<'t, 'a, R: Resampling> {
 }
 
 impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
-    /// Nothing evaluated yet; `filtered` includes visibility in the targets.
-    fn new(technique: &'t R, inputs: &'a [ReuseInput<'a, R>], filtered: bool) -> Self {
+    /// Nothing evaluated yet; `filtered` includes visibility in every target, and
+    /// [`Resampling::filtered`] in those of the domains it names (neither for the 1/M mode,
+    /// whose weights read no target: `mode_filters` false).
+    fn new(
+        technique: &'t R,
+        inputs: &'a [ReuseInput<'a, R>],
+        filtered: bool,
+        mode_filters: bool,
+    ) -> Self {
+        let mut flags = [false; MAX_INPUTS];
+        for (flag, input) in flags.iter_mut().zip(inputs) {
+            *flag = mode_filters && (filtered || technique.filtered(input.domain));
+        }
         Targets {
             technique,
             inputs,
-            filtered,
+            filtered: flags,
             cache: [[-1.0; MAX_INPUTS]; MAX_INPUTS],
             at_canonical: [None; MAX_INPUTS],
             counters: MisCounters::default(),
@@ -99,7 +111,7 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
         let input = &self.inputs[i];
         // T̃_i(y_i) = p̂_i(y_i) (the identity shift, Jacobian 1) is the target the reservoir
         // was finalized with; only an untested visibility still needs the shift's ray.
-        if j == i && (!self.filtered || input.reservoir.visible) {
+        if j == i && (!self.filtered[j] || input.reservoir.visible) {
             let p_hat = input.reservoir.reservoir.p_hat;
             if j == 0 {
                 self.at_canonical[0] = Some((*y, p_hat));
@@ -122,10 +134,10 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
         }
     }
 
-    /// T_j at the shifted sample: p̂_j, times visibility when the domains are filtered.
+    /// T_j at the shifted sample: p̂_j, times visibility when domain j is filtered.
     fn visible_target(&mut self, j: usize, i: usize, shifted: &Shifted<R::Sample, R::Eval>) -> f32 {
         let p_hat = shifted.p_hat;
-        if !self.filtered || p_hat <= 0.0 {
+        if !self.filtered[j] || p_hat <= 0.0 {
             return p_hat;
         }
         if i == j && self.inputs[i].reservoir.visible {
@@ -154,8 +166,12 @@ pub fn combine<R: Resampling>(
     let inputs = &inputs[..n];
     let mode = params.bias_correction;
     // The 1/M mode never traces visibility: its target is the unshadowed p̂.
-    let filtered = params.filtered && mode != BiasCorrection::None;
-    let mut t = Targets::new(technique, inputs, filtered);
+    let mut t = Targets::new(
+        technique,
+        inputs,
+        params.filtered,
+        mode != BiasCorrection::None,
+    );
     let c_total: f32 = inputs.iter().map(|r| r.confidence).sum();
     let mut out = PixelReservoir::default();
     let mut selected = None;
@@ -200,7 +216,7 @@ pub fn combine<R: Resampling>(
     // Visibility from q of the selected sample is known when the target included it, or when
     // it is the canonical input's own (already tested) sample.
     out.visible = out.reservoir.big_w > 0.0
-        && (filtered || (selected == Some(0) && inputs[0].reservoir.visible));
+        && (t.filtered[0] || (selected == Some(0) && inputs[0].reservoir.visible));
     (out, t.counters)
 }
 
@@ -276,8 +292,12 @@ pub(crate) fn weights_of_own_samples<R: Resampling>(
     inputs: &[ReuseInput<'_, R>],
     params: &ReuseParams,
 ) -> Vec<(f32, bool)> {
-    let filtered = params.filtered && params.bias_correction != BiasCorrection::None;
-    let mut t = Targets::new(technique, inputs, filtered);
+    let mut t = Targets::new(
+        technique,
+        inputs,
+        params.filtered,
+        params.bias_correction != BiasCorrection::None,
+    );
     let c_total: f32 = inputs.iter().map(|r| r.confidence).sum();
     (0..inputs.len())
         .map(|i| {

@@ -227,4 +227,12 @@ pub trait Resampling: Sync {
 
     /// Whether the shifted sample is unoccluded from `at` (one shadow ray).
     fn visible(&self, at: &Self::Domain, shifted: &Shifted<Self::Sample, Self::Eval>) -> bool;
+
+    /// Whether `domain`'s support is visibility-filtered by the domain itself (its target is
+    /// `p̂ · V`), beside every domain being so when [`ReuseParams::filtered`] is set. None by
+    /// default.
+    fn filtered(&self, domain: &Self::Domain) -> bool {
+        let _ = domain;
+        false
+    }
 }
