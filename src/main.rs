@@ -185,7 +185,8 @@ settings_args! { DiArgs for RestirDiSettings {
     /// with the final light sample, not reused), resampled (RIS candidates, reused, with
     /// visibility in every target) or auto (resampled at glossy hits, shading elsewhere).
     bsdf_strategy => bsdf_strategy: integrators::BsdfStrategy,
-    /// ReSTIR DI: shadow-test the initial sample (true/false; BSDF candidates imply it).
+    /// ReSTIR DI: shadow-test the initial sample (true/false; resampled BSDF candidates imply
+    /// it).
     visibility_reuse => visibility_reuse: bool,
     /// ReSTIR DI: temporal reuse (true/false).
     temporal => temporal: bool,

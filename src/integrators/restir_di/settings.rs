@@ -137,9 +137,10 @@ impl Default for RestirDiSettings {
             // One BSDF candidate, MIS-combined with the light candidates, as production
             // renderers pair light with BSDF sampling: without it a dim emitter among bright
             // ones is almost never proposed (the test `a_dim_softbox_among_bright_lamps_is_found`).
-            // Its price on the benchmark plaza (160x90, 2 s, no temporal, radius 3, pairwise):
-            // 23-50% more time per iteration (its ray, visibility reuse and the ray-traced MIS
-            // weights it implies) and 1-8% more relMSE at equal time, at 1k and 32k lights.
+            // Resampled into the reservoirs, its price on the benchmark plaza (160x90, 3 s,
+            // pairwise, 1k and 32k lights) was 29-43% more relMSE at equal time than light
+            // candidates alone (its ray, visibility reuse and the ray-traced MIS weights it
+            // implies); combined at shading (`bsdf_strategy`), 5-20% less than resampled.
             bsdf_candidates: 1,
             // On a glossy surface ReSTIR DI is as good as its BSDF candidates (light candidates
             // rarely land in the lobe, and neighbours' samples rarely fit it). Default scene,
