@@ -165,11 +165,11 @@ typedef struct restir_di_settings {
   uint32_t struct_size;
   // Initial light candidates per pixel, at least 1. Default 32.
   uint32_t candidates;
-  // Initial BSDF candidates per pixel (MIS-combined with the light candidates where
-  // `bsdf_strategy` says). Default 1.
+  // BSDF samples per pixel, MIS-combined with the light candidates as initial candidates or
+  // at shading, as `bsdf_strategy` says. Default 1.
   uint32_t bsdf_candidates;
-  // Initial BSDF candidates per pixel where the first hit is glossy (GGX alpha < 0.2), in
-  // place of `bsdf_candidates`. Default 4.
+  // BSDF samples per pixel where the first hit is glossy (GGX alpha < 0.2), in place of
+  // `bsdf_candidates`. Default 4.
   uint32_t glossy_bsdf_candidates;
   // Shadow-test each initial sample (resampled BSDF candidates imply it). Default 0.
   uint32_t visibility_reuse;
@@ -192,7 +192,8 @@ typedef struct restir_di_settings {
   // the library turns them off itself, as the command line does). Default 1.
   uint32_t light_tiles;
   // A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_AUTO. (Appended in
-  // version 2: a caller whose `struct_size` ends before it gets the default.)
+  // version 2: a caller whose `struct_size` ends before it gets the default, AUTO, where the
+  // library before version 2 always resampled its BSDF candidates.)
   uint32_t bsdf_strategy;
 } restir_di_settings;
 

@@ -164,8 +164,9 @@ pub struct World {
 }
 
 impl World {
-    /// Builds the acceleration structure (each mesh once, instanced; meshes with alpha
-    /// materials get the alpha test) and the light set.
+    /// Builds the acceleration structure (each mesh once, instanced, or placed in world space
+    /// when [`placed_in_world`]; meshes with alpha materials get the alpha test) and the light
+    /// set.
     pub fn new(scene: Scene) -> Result<World, WorldError> {
         let scene = Arc::new(scene);
         let device = Device::new()?;

@@ -49,11 +49,11 @@ pub struct restir_di_settings {
     pub struct_size: u32,
     /// Initial light candidates per pixel, at least 1. Default 32.
     pub candidates: u32,
-    /// Initial BSDF candidates per pixel (MIS-combined with the light candidates where
-    /// `bsdf_strategy` says). Default 1.
+    /// BSDF samples per pixel, MIS-combined with the light candidates as initial candidates or
+    /// at shading, as `bsdf_strategy` says. Default 1.
     pub bsdf_candidates: u32,
-    /// Initial BSDF candidates per pixel where the first hit is glossy (GGX alpha < 0.2), in
-    /// place of `bsdf_candidates`. Default 4.
+    /// BSDF samples per pixel where the first hit is glossy (GGX alpha < 0.2), in place of
+    /// `bsdf_candidates`. Default 4.
     pub glossy_bsdf_candidates: u32,
     /// Shadow-test each initial sample (resampled BSDF candidates imply it). Default 0.
     pub visibility_reuse: u32,
@@ -76,7 +76,8 @@ pub struct restir_di_settings {
     /// the library turns them off itself, as the command line does). Default 1.
     pub light_tiles: u32,
     /// A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_AUTO. (Appended in
-    /// version 2: a caller whose `struct_size` ends before it gets the default.)
+    /// version 2: a caller whose `struct_size` ends before it gets the default, AUTO, where the
+    /// library before version 2 always resampled its BSDF candidates.)
     pub bsdf_strategy: u32,
 }
 

@@ -89,7 +89,8 @@ unsafe fn lane(base: *const u32, n: usize, field: usize, i: usize) -> u32 {
 ///
 /// # Safety
 /// Called by Embree only, with `args` valid for this call and its `geometryUserPtr` set by
-/// [`super::SceneBuilder::add_mesh`] to a [`FilterSlot`] that outlives the scene.
+/// [`super::SceneBuilder::add_mesh`] or [`super::SceneBuilder::add_placed_mesh`] to a
+/// [`FilterSlot`] that outlives the scene.
 pub(super) unsafe extern "C" fn filter_hits(args: *const sys::RTCFilterFunctionNArguments) {
     if args.is_null() {
         return;

@@ -24,7 +24,7 @@ pub enum BsdfStrategy {
     Resampled,
 }
 
-/// A BSDF-strategy name that is not `shading` or `resampled`.
+/// A BSDF-strategy name that is not `auto`, `shading` or `resampled`.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 #[error("unknown BSDF strategy '{0}' (expected 'auto', 'shading' or 'resampled')")]
 pub struct UnknownBsdfStrategy(pub String);

@@ -207,6 +207,19 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             2 * ITERATIONS,
         ));
     }
+    // The default strategy through temporal reuse: histories of glossy (filtered) and other
+    // (unfiltered) domains meet. A small M cap keeps the iterations of a run correlated little
+    // enough for the required precision on the glossy scene.
+    out.push((
+        "pairwise, BSDF auto, temporal (M cap 2), radius 3".to_string(),
+        RestirDiSettings {
+            radius: 3.0,
+            temporal: true,
+            m_cap: 2.0,
+            ..RestirDiSettings::default()
+        },
+        2 * ITERATIONS,
+    ));
     // BSDF candidates at glossy hits only: filtered targets at domains without BSDF candidates.
     out.push((
         "pairwise, BSDF candidates resampled at glossy hits only, radius 3".to_string(),
@@ -334,14 +347,16 @@ pub(crate) fn blend_material(alpha: f32, emission: f32) -> crate::materials::Mat
     }
 }
 
-/// The configurations the BLEND tests run: the defaults, and two BSDF candidates at every hit.
+/// The configurations the BLEND tests run: the defaults (on these Lambertian scenes, the BSDF
+/// samples at shading), and two resampled BSDF candidates at every hit.
 fn blend_configs() -> [(&'static str, RestirDiSettings, u32); 2] {
     [
         ("defaults", RestirDiSettings::default(), ITERATIONS),
         (
-            "2 BSDF candidates, radius 3",
+            "2 resampled BSDF candidates, radius 3",
             RestirDiSettings {
                 bsdf_candidates: 2,
+                bsdf_strategy: BsdfStrategy::Resampled,
                 radius: 3.0,
                 ..RestirDiSettings::default()
             },

@@ -6,7 +6,8 @@
 //! contribution weight W_i, confidence c_i and domain q_i. Its resampling weight at the
 //! canonical domain q is `w_i = m_i · T_q(shift_{i→q}(y_i)) · W_i · |J_{i→q}|`, the output has
 //! `W = Σ w_i / T_q(y)` and confidence `Σ c_i`. T_j is the target of domain j: `p̂_{q_j}`, or
-//! `p̂_{q_j} · V(q_j, ·)` when the domains are visibility-filtered ([`ReuseParams::filtered`]);
+//! `p̂_{q_j} · V(q_j, ·)` when domain j is visibility-filtered ([`ReuseParams::filtered`] for
+//! every domain, [`Resampling::filtered`] for the domains it names);
 //! each visibility evaluation is one shadow ray, counted in [`MisCounters`]. Below,
 //! `T̃_j(y_i) = T_j(shift_{i→j}(y_i)) · |J_{i→j}|` (with `T̃_i(y_i) = T_i(y_i)`), the target of
 //! domain j at input i's sample in input i's measure.
@@ -153,8 +154,9 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
 }
 
 /// Combines `inputs` (index 0 canonical) at the canonical domain with the MIS weights of
-/// `params.bias_correction`; when `params.filtered` the unbiased modes trace visibility inside
-/// their targets. Returns the combined reservoir and the rays traced.
+/// `params.bias_correction`; the unbiased modes trace visibility inside the targets of the
+/// filtered domains (every one when `params.filtered`, else those [`Resampling::filtered`]
+/// names). Returns the combined reservoir and the rays traced.
 pub fn combine<R: Resampling>(
     technique: &R,
     inputs: &[ReuseInput<'_, R>],
