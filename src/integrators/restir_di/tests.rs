@@ -207,19 +207,6 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             2 * ITERATIONS,
         ));
     }
-    // The default strategy through temporal reuse: histories of glossy (filtered) and other
-    // (unfiltered) domains meet. A small M cap keeps the iterations of a run correlated little
-    // enough for the required precision on the glossy scene.
-    out.push((
-        "pairwise, BSDF auto, temporal (M cap 2), radius 3".to_string(),
-        RestirDiSettings {
-            radius: 3.0,
-            temporal: true,
-            m_cap: 2.0,
-            ..RestirDiSettings::default()
-        },
-        2 * ITERATIONS,
-    ));
     // BSDF candidates at glossy hits only: filtered targets at domains without BSDF candidates.
     out.push((
         "pairwise, BSDF candidates resampled at glossy hits only, radius 3".to_string(),
@@ -453,7 +440,23 @@ fn converges_to_the_path_tracer_with_hard_shadows() {
 
 #[test]
 fn converges_to_the_path_tracer_on_glossy_surfaces() {
-    check_scene("glossy", generate::glossy());
+    let r = reference(generate::glossy(), REF_SPP);
+    check_against("glossy", &r);
+    // The default strategy through temporal reuse, on the scene with glossy (filtered) and
+    // other (unfiltered) domains, whose histories then meet. A small M cap keeps the
+    // iterations of a run correlated little enough for the required precision.
+    let rs = RestirDiSettings {
+        radius: 3.0,
+        temporal: true,
+        m_cap: 2.0,
+        ..RestirDiSettings::default()
+    };
+    let (worst, rel, f) = compare(&r, &rs, 2 * ITERATIONS, MisFault::None);
+    println!(
+        "glossy / pairwise, BSDF auto, temporal (M cap 2): relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
+    );
+    assert!(f.is_empty(), "ReSTIR DI is biased:\n{}", f.join("\n"));
 }
 
 /// The reference of `scene` by a path tracer whose light points are drawn uniformly over each
