@@ -25,12 +25,13 @@ use rayon::prelude::*;
 
 use crate::embree::Ray;
 use crate::integrators::iteration::View;
-use crate::lights::{LightContext, LightPoint, LightSampler};
+use crate::lights::{LightContext, LightPoint, LightSampler, TriangleEmission};
 use crate::sampling::sampler::Sampler;
 use crate::world::{offset_origin, World};
 
 use super::light_tiles::{choose_run_start, presample, run_entry, LightTiles, PresampledLight};
 use super::shift::{DiReservoir, DiSample};
+use super::target::{Balance, Contribution};
 use super::{RestirDiSettings, STAGE_CANDIDATES};
 use crate::integrators::domain::Domain;
 
@@ -140,7 +141,6 @@ pub(crate) fn initial_reservoir(
     rng: &mut impl Sampler,
 ) -> (DiReservoir, u64) {
     let dims = CandidateDims::new(bsdf_candidates);
-    let lights = &world.lights;
     let m_l = light_candidates as f32;
     let m_b = bsdf_candidates as f32;
     let mut out = DiReservoir::default();
@@ -191,25 +191,21 @@ pub(crate) fn initial_reservoir(
         }
     }
     if bsdf_candidates > 0 {
+        let balance = Balance::new(sampler, domain, light_candidates, bsdf_candidates);
         for j in 0..bsdf_candidates {
             rng.start_dimension(dims.bsdf(j));
             let u_lobe = rng.next_f32();
             let u = rng.next_vec2();
             let u_select = rng.next_f32();
-            let Some(point) = bsdf_candidate(world, domain, u_lobe, u, Stop::Covered, &mut rays)
+            let Some((point, emission, c)) =
+                bsdf_candidate(world, domain, u_lobe, u, Stop::Covered, &mut rays)
             else {
                 r.m += 1.0;
                 continue;
             };
-            let emission = lights.emission(&world.scene, &point);
-            let Some(c) = domain.contribution_of(world, &point, emission.as_ref()) else {
-                r.m += 1.0;
-                continue;
-            };
             let p_hat = crate::integrators::domain::target_of(c.f);
-            let p_light = sampler.pmf(ctx, point.light) * lights.pdf_area(&point);
-            let p_bsdf = domain.pdf_bsdf_area(world, &point, emission.as_ref(), &c);
-            let w = p_hat / (m_l * p_light + m_b * p_bsdf);
+            let (light, bsdf) = balance.densities(world, domain, &point, emission.as_ref(), &c);
+            let w = p_hat / (light + bsdf);
             if r.update(DiSample { point, emission }, w, u_select) {
                 target_y = p_hat;
             }
@@ -230,10 +226,26 @@ pub(crate) enum Stop {
     Any,
 }
 
-/// Samples the domain's BSDF and traces the direction; the emitter point it hits, if any
-/// (stopped by the surfaces `stop` names), or the environment's point in its direction when it
-/// escapes (docs/restir.md §15).
+/// Samples the domain's BSDF and traces the direction: the light point it reaches, with its
+/// emission and unshadowed integrand at the domain, `None` where that is zero or nothing emits.
+/// The point is the emitter point the ray hits (stopped by the surfaces `stop` names), or the
+/// environment's point in its direction when it escapes (docs/restir.md §15).
 pub(crate) fn bsdf_candidate(
+    world: &World,
+    domain: &Domain,
+    u_lobe: f32,
+    u: Vec2,
+    stop: Stop,
+    rays: &mut u64,
+) -> Option<(LightPoint, Option<TriangleEmission>, Contribution)> {
+    let point = bsdf_ray(world, domain, u_lobe, u, stop, rays)?;
+    let emission = world.lights.emission(&world.scene, &point);
+    let c = domain.contribution_of(world, &point, emission.as_ref())?;
+    Some((point, emission, c))
+}
+
+/// The light point of [`bsdf_candidate`]'s ray, if any.
+fn bsdf_ray(
     world: &World,
     domain: &Domain,
     u_lobe: f32,

@@ -16,13 +16,13 @@ use rayon::prelude::*;
 
 use crate::integrators::gbuffer::GBufferTexel;
 use crate::integrators::iteration::View;
-use crate::lights::{LightContext, LightPoint, LightSampler, TriangleEmission};
+use crate::lights::LightSampler;
 use crate::sampling::sampler::Sampler;
 use crate::world::World;
 
 use super::candidates::{bsdf_candidate, Stop};
 use super::shift::DiReservoir;
-use super::target::Contribution;
+use super::target::Balance;
 use super::visibility::{
     visible_at_pixel, CacheEntry, CachePolicy, VisibilityCache, VisibilityCounters,
 };
@@ -76,9 +76,10 @@ pub(crate) fn pass(
                 let Some(domain) = domain else {
                     continue;
                 };
-                let mis = bsdf
-                    .filter(|b| b.settings.shading_bsdf_samples(domain.glossy) > 0)
-                    .map(|b| Mis::new(b, domain));
+                let mis = bsdf.and_then(|b| {
+                    let m_b = b.settings.shading_bsdf_samples(domain.glossy);
+                    (m_b > 0).then(|| Balance::new(b.sampler, domain, b.settings.candidates, m_b))
+                });
                 *out += light_sample(
                     world,
                     texel,
@@ -102,46 +103,6 @@ pub(crate) fn pass(
         .reduce(VisibilityCounters::default, VisibilityCounters::add)
 }
 
-/// The balance heuristic between the light candidates and the BSDF samples at one domain.
-struct Mis<'a> {
-    sampler: &'a dyn LightSampler,
-    ctx: LightContext,
-    /// `M_l`, the domain's light candidates.
-    m_l: f32,
-    /// `M_b`, its BSDF samples.
-    m_b: f32,
-}
-
-impl<'a> Mis<'a> {
-    fn new(b: BsdfAtShading<'a>, domain: &Domain) -> Self {
-        Mis {
-            sampler: b.sampler,
-            ctx: LightContext::surface(domain.p, domain.ng),
-            m_l: b.settings.candidates as f32,
-            m_b: b.settings.shading_bsdf_samples(domain.glossy) as f32,
-        }
-    }
-
-    /// `(M_l p_light(y), M_b p_bsdf(y))` at the light point `y` (integrand `c`), both in its
-    /// measure.
-    fn densities(
-        &self,
-        world: &World,
-        domain: &Domain,
-        y: &LightPoint,
-        emission: Option<&TriangleEmission>,
-        c: &Contribution,
-    ) -> (f32, f32) {
-        let p_light = self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y);
-        let p_bsdf = if self.m_b > 0.0 {
-            domain.pdf_bsdf_area(world, y, emission, c)
-        } else {
-            0.0
-        };
-        (self.m_l * p_light, self.m_b * p_bsdf)
-    }
-}
-
 /// The final reservoir's contribution `f(y) · W` at `domain`, times the light strategy's MIS
 /// weight `m_l(y)` when BSDF samples are combined at shading.
 #[allow(clippy::too_many_arguments)]
@@ -150,7 +111,7 @@ fn light_sample(
     texel: &GBufferTexel,
     domain: &Domain,
     r: &DiReservoir,
-    mis: Option<&Mis<'_>>,
+    mis: Option<&Balance<'_>>,
     cache: Option<&mut CacheEntry>,
     policy: &CachePolicy,
     counters: &mut VisibilityCounters,
@@ -184,21 +145,18 @@ fn light_sample(
 fn bsdf_samples(
     world: &World,
     domain: &Domain,
-    mis: &Mis<'_>,
+    mis: &Balance<'_>,
     rng: &mut impl Sampler,
     counters: &mut VisibilityCounters,
 ) -> Vec3 {
     let mut l = Vec3::ZERO;
-    for j in 0..mis.m_b as u32 {
+    for j in 0..mis.bsdf_samples() {
         rng.start_dimension(3 * j);
         let u_lobe = rng.next_f32();
         let u = rng.next_vec2();
-        let point = bsdf_candidate(world, domain, u_lobe, u, Stop::Any, &mut counters.rays);
-        let Some(point) = point else {
-            continue;
-        };
-        let emission = world.lights.emission(&world.scene, &point);
-        let Some(c) = domain.contribution_of(world, &point, emission.as_ref()) else {
+        let Some((point, emission, c)) =
+            bsdf_candidate(world, domain, u_lobe, u, Stop::Any, &mut counters.rays)
+        else {
             continue;
         };
         let (light, bsdf) = mis.densities(world, domain, &point, emission.as_ref(), &c);

@@ -14,7 +14,9 @@
 use glam::{Vec2, Vec3};
 
 use crate::integrators::domain::Domain;
-use crate::lights::{li_triangle, LightLi, LightPoint, TriangleEmission};
+use crate::lights::{
+    li_triangle, LightContext, LightLi, LightPoint, LightSampler, TriangleEmission,
+};
 use crate::world::World;
 
 /// The unshadowed integrand `f_s · L_e · G` of one light point at a domain.
@@ -119,6 +121,52 @@ impl Domain {
             return 0.0;
         }
         self.bsdf.pdf_with(&self.wo_terms, c.wi) * y.n.dot(c.wi).abs() / (c.dist * c.dist)
+    }
+}
+
+/// The balance heuristic between a domain's `M_l` light candidates and `M_b` BSDF samples
+/// (docs/restir.md §3, §10), for RIS weights and for the MIS at shading alike.
+pub(crate) struct Balance<'a> {
+    sampler: &'a dyn LightSampler,
+    ctx: LightContext,
+    m_l: f32,
+    m_b: f32,
+}
+
+impl<'a> Balance<'a> {
+    /// The balance at `domain` of `light_candidates` drawn by `sampler` and `bsdf_samples`.
+    pub(crate) fn new(
+        sampler: &'a dyn LightSampler,
+        domain: &Domain,
+        light_candidates: u32,
+        bsdf_samples: u32,
+    ) -> Self {
+        Balance {
+            sampler,
+            ctx: LightContext::surface(domain.p, domain.ng),
+            m_l: light_candidates as f32,
+            m_b: bsdf_samples as f32,
+        }
+    }
+
+    /// `M_b`.
+    pub(crate) fn bsdf_samples(&self) -> u32 {
+        self.m_b as u32
+    }
+
+    /// `(M_l p_light(y), M_b p_bsdf(y))` at the light point `y` (integrand `c` at `domain`),
+    /// both in its measure.
+    pub(crate) fn densities(
+        &self,
+        world: &World,
+        domain: &Domain,
+        y: &LightPoint,
+        emission: Option<&TriangleEmission>,
+        c: &Contribution,
+    ) -> (f32, f32) {
+        let p_light = self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y);
+        let p_bsdf = domain.pdf_bsdf_area(world, y, emission, c);
+        (self.m_l * p_light, self.m_b * p_bsdf)
     }
 }
 
