@@ -513,7 +513,15 @@ fn converges_to_the_path_tracer_with_a_textured_emitter() {
 
 #[test]
 fn converges_to_the_path_tracer_with_punctual_lights() {
-    check_scene("punctual_lights", generate::punctual_lights());
+    // Four times the usual reference: its standard error is about half of this comparison's
+    // on this scene, and every configuration is measured against the same reference, so one
+    // reference that is off moves them all. At 1024 spp it was 0.18% (3.0 of its standard
+    // errors) below one of 16 times the samples, against which every configuration here sat
+    // within 0.03%; all of them then read 0.13-0.37% high.
+    check_against(
+        "punctual_lights",
+        &reference(generate::punctual_lights(), 4 * REF_SPP),
+    );
 }
 
 #[test]
