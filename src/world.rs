@@ -498,6 +498,96 @@ pub(crate) mod tests {
         World::new(scene_of(mesh, materials, Vec::new())).expect("world")
     }
 
+    /// A mesh too large to place (two uses of 51,200 triangles, above [`PLACED_TRIANGLES`])
+    /// stays instanced beside a placed one: rays aimed at known points of each of the three
+    /// instances (translated, rotated and scaled, and the placed mesh) hit that instance, the
+    /// triangle under the point, and report the world position, normal and material; an
+    /// occlusion ray stops at the instanced mesh too.
+    #[test]
+    fn large_instanced_meshes_and_placed_ones_hit_where_they_are() {
+        use glam::{Affine3A, Quat};
+        // A unit square at z = 0 of n × n cells, two triangles each, material 0.
+        let n = 160u32;
+        let mut grid = Mesh::default();
+        for j in 0..=n {
+            for i in 0..=n {
+                grid.positions
+                    .push(Vec3::new(i as f32 / n as f32, j as f32 / n as f32, 0.0));
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                let v = j * (n + 1) + i;
+                grid.indices
+                    .extend([[v, v + 1, v + n + 2], [v, v + n + 2, v + n + 1]]);
+                grid.material_of_triangle.extend([0, 0]);
+            }
+        }
+        let mut small = Mesh::default();
+        uv_quad(&mut small, Vec3::ZERO, Vec3::X, Vec3::Y, 1);
+        assert!(!placed_in_world(&grid, 2) && placed_in_world(&small, 1));
+        let transforms = [
+            Affine3A::from_translation(Vec3::new(-3.0, 0.0, 0.0)),
+            Affine3A::from_scale_rotation_translation(
+                Vec3::splat(2.0),
+                Quat::from_rotation_x(0.3),
+                Vec3::new(2.0, 0.5, -1.0),
+            ),
+            Affine3A::from_translation(Vec3::new(0.0, -4.0, 0.5)),
+        ];
+        let instance = |mesh: u32, k: usize| Instance {
+            mesh,
+            world_from_object: transforms[k],
+            name: format!("i{k}"),
+        };
+        let scene = Scene {
+            meshes: vec![grid.clone(), small],
+            instances: vec![instance(0, 0), instance(0, 1), instance(1, 2)],
+            materials: vec![Material::default(), Material::default()],
+            ..Scene::default()
+        };
+        let world = World::new(scene).expect("world");
+        let mut rng = Rng::new(3, 5);
+        for (k, &t) in transforms.iter().enumerate() {
+            for _ in 0..200 {
+                // A point inside the square, kept off the cell edges.
+                let cell = |r: &mut Rng| ((r.next_f32() * 0.98 + 0.01) * n as f32).floor();
+                let (ci, cj) = (cell(&mut rng), cell(&mut rng));
+                let local = Vec3::new(
+                    (ci + 0.2 + 0.6 * rng.next_f32()) / n as f32,
+                    (cj + 0.2 + 0.6 * rng.next_f32()) / n as f32,
+                    0.0,
+                );
+                let target = t.transform_point3(local);
+                let normal = t.transform_vector3(Vec3::Z).normalize();
+                let origin = target + normal * 0.7;
+                let ray = Ray::new(origin, (target - origin).normalize(), f32::INFINITY);
+                let hit = world.intersect(&ray).expect("the ray hits its instance");
+                let si = world.surface(&ray, &hit);
+                assert_eq!(si.instance, k as u32, "instance of the hit at {target}");
+                assert!(
+                    si.p.distance(target) < 1e-4,
+                    "instance {k}: hit at {}, expected {target}",
+                    si.p
+                );
+                assert!(
+                    si.ng.dot(normal).abs() > 0.9999,
+                    "instance {k}: normal {}",
+                    si.ng
+                );
+                assert_eq!(si.material, if k == 2 { 1 } else { 0 });
+                if k < 2 {
+                    // The grid's triangle under the point: cell (ci, cj), lower or upper half.
+                    let upper = local.y * n as f32 - cj > local.x * n as f32 - ci;
+                    let expected = 2 * (cj as u32 * n + ci as u32) + upper as u32;
+                    assert_eq!(si.prim, expected, "triangle under {local}");
+                }
+                let shadow = Ray::new(origin, target - origin, 1.01);
+                assert!(world.occluded(&shadow), "occlusion through instance {k}");
+            }
+        }
+    }
+
     /// BLEND of constant opacity a lets a fraction 1 − a of rays through, for shadow rays
     /// (occlusion) and closest-hit rays alike; two layers are independent, (1 − a₁)(1 − a₂).
     /// 400 000 rays: 4 standard errors are below 1% of the transmission. Negative controls: the
