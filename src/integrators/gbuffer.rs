@@ -97,12 +97,36 @@ pub(crate) fn build(
     texels.len() as u64
 }
 
+/// What [`similar`] reads of a texel, kept in a buffer of its own beside the texels: a search
+/// for neighbours then touches 20 bytes per pixel instead of a whole texel, and the pixels of a
+/// reuse disk stay in the cache.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SimilarityKey {
+    /// [`GBufferTexel::hit`].
+    pub hit: bool,
+    /// [`GBufferTexel::ns`].
+    pub ns: Vec3,
+    /// [`GBufferTexel::depth`].
+    pub depth: f32,
+}
+
+impl GBufferTexel {
+    /// The texel's [`SimilarityKey`].
+    pub fn similarity_key(&self) -> SimilarityKey {
+        SimilarityKey {
+            hit: self.hit,
+            ns: self.ns,
+            depth: self.depth,
+        }
+    }
+}
+
 /// Whether a neighbour's domain is similar enough to reuse from (Bitterli 2020 §6): shading
 /// normals within `normal_threshold` (cosine) and depths within `depth_threshold` (relative to
 /// `expected_depth`, the distance the current camera would see the neighbour at).
 pub(crate) fn similar(
-    center: &GBufferTexel,
-    neighbour: &GBufferTexel,
+    center: &SimilarityKey,
+    neighbour: &SimilarityKey,
     neighbour_depth: f32,
     expected_depth: f32,
     normal_threshold: f32,

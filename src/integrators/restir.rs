@@ -139,6 +139,7 @@ impl Iterate for Restir<'_> {
         let current = &mut self.surfaces.current;
         let primary = gbuffer::build(world, view, iteration, &mut current.gbuffer);
         domain::build(world, &current.gbuffer, &mut current.domains);
+        current.derive_keys();
         let di_stats = self.di.stats_mut();
         di_stats.primary_rays += primary;
         clock.lap(&mut di_stats.pass_seconds.gbuffer);

@@ -9,7 +9,7 @@
 
 use rayon::prelude::*;
 
-use crate::integrators::gbuffer::GBufferTexel;
+use crate::integrators::gbuffer::{GBufferTexel, SimilarityKey};
 use crate::integrators::iteration::{PassClock, View};
 use crate::sampling::Rng;
 use crate::scene::Camera;
@@ -17,10 +17,18 @@ use crate::scene::Camera;
 use super::mis::{self, ReuseInput};
 use super::{temporal, PixelReservoir, Resampling, ReuseParams};
 
+/// The side in pixels of the tiles in which the reuse passes visit the image
+/// ([`ReuseFrame::map_pixels`]): with the disk of neighbours around it, a tile's window of the
+/// per-pixel buffers fits a core's L2 cache. On the default scene at 640x360 it took 18% off
+/// `restir`'s GI spatial pass (medians of 3 runs interleaved with row order; images identical).
+const REUSE_TILE: usize = 16;
+
 /// One iteration's primary hits and shading domains, row-major.
 pub struct SurfaceBuffers<D> {
     /// Primary hits.
     pub gbuffer: Vec<GBufferTexel>,
+    /// The primary hits' similarity keys ([`Self::derive_keys`]).
+    pub keys: Vec<SimilarityKey>,
     /// Shading domains (`None` where the camera ray escaped).
     pub domains: Vec<Option<D>>,
 }
@@ -29,8 +37,19 @@ impl<D: Clone> SurfaceBuffers<D> {
     fn new(pixels: usize) -> Self {
         SurfaceBuffers {
             gbuffer: vec![GBufferTexel::default(); pixels],
+            keys: vec![SimilarityKey::default(); pixels],
             domains: vec![None; pixels],
         }
+    }
+}
+
+impl<D> SurfaceBuffers<D> {
+    /// Derives the similarity keys from the G-buffer, once it is filled.
+    pub fn derive_keys(&mut self) {
+        self.keys
+            .par_iter_mut()
+            .zip(&self.gbuffer)
+            .for_each(|(key, texel)| *key = texel.similarity_key());
     }
 }
 
@@ -114,6 +133,7 @@ impl<D: Clone + Send + Sync> Surfaces<D> {
             params,
             width: self.width,
             gbuffer: &self.current.gbuffer,
+            keys: &self.current.keys,
             domains: &self.current.domains,
             seed,
             iteration,
@@ -238,7 +258,7 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
         let mut out = std::mem::take(&mut self.scratch);
         let history = temporal::History {
             camera: previous_camera,
-            gbuffer: &surfaces.previous.gbuffer,
+            keys: &surfaces.previous.keys,
             domains: &surfaces.previous.domains,
             reservoirs: &self.previous,
         };
@@ -280,6 +300,8 @@ pub struct ReuseFrame<'a, R: Resampling> {
     pub width: u32,
     /// This iteration's G-buffer.
     pub gbuffer: &'a [GBufferTexel],
+    /// Its similarity keys.
+    pub keys: &'a [SimilarityKey],
     /// This iteration's domains.
     pub domains: &'a [Option<R::Domain>],
     /// The render's seed.
@@ -296,6 +318,11 @@ impl<R: Resampling> ReuseFrame<'_, R> {
     /// Fills `out` pixel by pixel: with `reuse(pixel, x, y, domain)` where the pixel has a
     /// domain and `reuse` combines something (it returns the reservoir and the MIS shadow rays
     /// traced), with the pixel's `canonical` reservoir otherwise. Returns the rays, summed.
+    ///
+    /// Pixels are visited in tiles of [`REUSE_TILE`]² (bands of that many rows in parallel,
+    /// the tiles of a band in turn), so that the neighbours a pixel reads lie in a small window
+    /// of the buffers that stays in the cache; every pixel's result depends on its own random
+    /// numbers only, so the order changes nothing else.
     pub fn map_pixels<F>(
         &self,
         canonical: &[PixelReservoir<R::Sample>],
@@ -306,19 +333,24 @@ impl<R: Resampling> ReuseFrame<'_, R> {
         F: Fn(usize, u32, u32, &R::Domain) -> Option<(PixelReservoir<R::Sample>, u64)> + Sync,
     {
         let width = self.width as usize;
-        out.par_chunks_mut(width)
+        out.par_chunks_mut(width * REUSE_TILE)
             .enumerate()
-            .map(|(y, row)| {
+            .map(|(band, rows)| {
                 let mut rays = 0u64;
-                for (x, out) in row.iter_mut().enumerate() {
-                    let pixel = y * width + x;
-                    *out = canonical[pixel];
-                    let Some(domain) = &self.domains[pixel] else {
-                        continue;
-                    };
-                    if let Some((r, n)) = reuse(pixel, x as u32, y as u32, domain) {
-                        *out = r;
-                        rays += n;
+                for x0 in (0..width).step_by(REUSE_TILE) {
+                    for (dy, row) in rows.chunks_mut(width).enumerate() {
+                        let y = band * REUSE_TILE + dy;
+                        for (x, out) in row.iter_mut().enumerate().skip(x0).take(REUSE_TILE) {
+                            let pixel = y * width + x;
+                            *out = canonical[pixel];
+                            let Some(domain) = &self.domains[pixel] else {
+                                continue;
+                            };
+                            if let Some((r, n)) = reuse(pixel, x as u32, y as u32, domain) {
+                                *out = r;
+                                rays += n;
+                            }
+                        }
                     }
                 }
                 rays

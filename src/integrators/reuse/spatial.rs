@@ -8,7 +8,7 @@
 
 use glam::Vec2;
 
-use crate::integrators::gbuffer::{similar, GBufferTexel};
+use crate::integrators::gbuffer::{similar, SimilarityKey};
 use crate::sampling::warp::sample_uniform_disk_concentric;
 use crate::sampling::Rng;
 
@@ -40,7 +40,7 @@ pub fn pass<R: Resampling>(
             y,
             w,
             h,
-            frame.gbuffer,
+            frame.keys,
             params.spatial_samples,
             params.radius,
             params.normal_threshold,
@@ -81,7 +81,7 @@ pub fn choose_neighbours(
     y: u32,
     width: u32,
     height: u32,
-    gbuffer: &[GBufferTexel],
+    keys: &[SimilarityKey],
     samples: u32,
     radius: f32,
     normal_threshold: f32,
@@ -91,7 +91,7 @@ pub fn choose_neighbours(
     let mut out = [0u32; MAX_SPATIAL_SAMPLES as usize];
     let mut count = 0usize;
     let center_index = y * width + x;
-    let center = &gbuffer[center_index as usize];
+    let center = &keys[center_index as usize];
     for _ in 0..samples.min(MAX_SPATIAL_SAMPLES) {
         let offset = sample_uniform_disk_concentric(rng.next_vec2()) * radius;
         let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
@@ -102,7 +102,7 @@ pub fn choose_neighbours(
         if index == center_index || out[..count].contains(&index) {
             continue;
         }
-        let n = &gbuffer[index as usize];
+        let n = &keys[index as usize];
         if similar(
             center,
             n,

@@ -6,7 +6,7 @@
 
 use glam::{UVec2, Vec2, Vec3};
 
-use crate::integrators::gbuffer::{self, GBufferTexel};
+use crate::integrators::gbuffer::{self, SimilarityKey};
 use crate::sampling::Rng;
 use crate::scene::Camera;
 
@@ -18,8 +18,8 @@ use super::{PixelReservoir, Resampling};
 pub struct History<'a, R: Resampling> {
     /// Its camera.
     pub camera: &'a Camera,
-    /// Its G-buffer.
-    pub gbuffer: &'a [GBufferTexel],
+    /// Its G-buffer's similarity keys.
+    pub keys: &'a [SimilarityKey],
     /// Its shading domains.
     pub domains: &'a [Option<R::Domain>],
     /// Its final reservoirs.
@@ -46,12 +46,12 @@ pub fn pass<R: Resampling>(
         let texel = &frame.gbuffer[pixel];
         let pp = reproject(UVec2::new(x, y), history.camera, camera, texel.p, w, h)?;
         let prev_index = (pp.y * w + pp.x) as usize;
-        let prev_texel = &history.gbuffer[prev_index];
+        let prev_key = &history.keys[prev_index];
         let expected_depth = texel.p.distance(prev_origin);
         if !gbuffer::similar(
-            texel,
-            prev_texel,
-            prev_texel.depth,
+            &frame.keys[pixel],
+            prev_key,
+            prev_key.depth,
             expected_depth,
             params.normal_threshold,
             params.depth_threshold,
