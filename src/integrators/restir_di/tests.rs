@@ -796,6 +796,8 @@ fn image_is_identical_for_one_and_two_threads() {
                 9,
             );
             s.threads = threads;
+            // Several bands of the reuse passes' tiles, and partial ones at the edges.
+            (s.width, s.height) = (50, 40);
             render(&world, &s, &mut |_| true).expect("render").image
         };
         let (a, b) = (image(1), image(2));

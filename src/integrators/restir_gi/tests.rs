@@ -542,6 +542,8 @@ fn restir_image_is_identical_for_one_and_two_threads() {
             });
             let mut s = settings_for(&scene, integrator, 3, 7);
             s.threads = threads;
+            // Several bands of the reuse passes' tiles, and partial ones at the edges.
+            (s.width, s.height) = (50, 40);
             s.aovs = AovSet::ALL;
             render(&world, &s, &mut |_| true).expect("render").image
         };
