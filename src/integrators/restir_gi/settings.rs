@@ -57,11 +57,15 @@ impl Default for RestirGiSettings {
             // a 10-pixel disk with an M cap of 5 beat the paper's 30 px and cap 20 by 1.5x and
             // 1.7x; at 10 px, the cap of 5 beat no temporal reuse by 1.2x and 2.1x, 5 neighbours
             // beat 3 by 1.2x and 1.6x, and 20 px was 1.1x worse on the default scene.
+            // A second spatial pass: per iteration 1.3x (default scene) and 2.4x (window room)
+            // lower relMSE for 20% more time (320x180, 16 iterations); at 8 s, 2 seeds, 1.0x and
+            // 1.7x. A third was worse on the default scene (1.2-1.3x), 3 neighbours in 2 passes
+            // 1.3x worse in the window room, and a 20 px disk in 2 passes worse on both.
             temporal: true,
             m_cap: 5.0,
             spatial_samples: 5,
             radius: 10.0,
-            spatial_passes: 1,
+            spatial_passes: 2,
             // The DI similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
             depth_threshold: 0.1,
