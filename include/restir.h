@@ -213,7 +213,7 @@ typedef struct restir_gi_settings {
   uint32_t spatial_samples;
   // Spatial reuse radius in pixels, >= 0. Default 10.
   float radius;
-  // Spatial reuse passes. Default 1.
+  // Spatial reuse passes. Default 2.
   uint32_t spatial_passes;
   // A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
   uint32_t bias_correction;

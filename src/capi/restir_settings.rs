@@ -102,7 +102,7 @@ pub struct restir_gi_settings {
     pub spatial_samples: u32,
     /// Spatial reuse radius in pixels, >= 0. Default 10.
     pub radius: f32,
-    /// Spatial reuse passes. Default 1.
+    /// Spatial reuse passes. Default 2.
     pub spatial_passes: u32,
     /// A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
     pub bias_correction: u32,

@@ -338,8 +338,8 @@ fn every_restir_option_reaches_the_settings() {
         ("radius", |o| o.radius = 4.0, |s| s.radius == 4.0),
         (
             "spatial_passes",
-            |o| o.spatial_passes = 2,
-            |s| s.spatial_passes == 2,
+            |o| o.spatial_passes = 3,
+            |s| s.spatial_passes == 3,
         ),
         (
             "bias_correction",
