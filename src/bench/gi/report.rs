@@ -501,7 +501,7 @@ mod tests {
             "4x4, max depth 5, 3 s per method",
             "paths of up to 5 bounces",
             "bounces. The \"restir\" row uses: DI: 32 light and 1 BSDF candidates (4 BSDF at glossy hits)",
-            "pairwise bias correction; GI: temporal reuse on with M cap 20, 1 spatial pass of 5 neighbours in 4 px, talbot bias correction.",
+            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, talbot bias correction.",
             "\"restir, defaults\" uses the library defaults: DI:",
             gi_defaults_end.as_str(),
             "## Reference",
