@@ -203,7 +203,7 @@ impl<'w> RestirDi<'w> {
         let (world, settings, reuse) = (self.world, &self.settings, &self.reuse);
         let technique = shift::DiShift {
             world,
-            glossy_filtered: settings.glossy_filtered(),
+            filtered_at: [settings.filtered_at(false), settings.filtered_at(true)],
         };
         let policy = self.cache_policy(iteration);
         let (stats, reservoirs) = (&mut self.stats, &mut self.reservoirs);

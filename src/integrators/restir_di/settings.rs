@@ -249,12 +249,6 @@ impl RestirDiSettings {
         self.filtered() || self.resampled_at(glossy)
     }
 
-    /// Whether the glossy domains' supports are filtered while the others' need not be (the
-    /// [`BsdfStrategy::Auto`] case that reuse must know per domain).
-    pub(crate) fn glossy_filtered(&self) -> bool {
-        self.resampled_at(true) && !self.filtered()
-    }
-
     /// Whether any domain's support may be visibility-filtered (the visibility pass runs).
     pub(crate) fn any_filtered(&self) -> bool {
         self.filtered_at(false) || self.filtered_at(true)
@@ -308,7 +302,6 @@ impl RestirDiSettings {
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,
             bias_correction: self.bias_correction,
-            filtered: self.filtered(),
             #[cfg(test)]
             fault: crate::integrators::reuse::mis::MisFault::None,
         }

@@ -49,9 +49,9 @@ impl DiReservoir {
 pub(crate) struct DiShift<'w> {
     /// The world the shadow rays are traced in.
     pub world: &'w World,
-    /// Whether the glossy domains' targets include visibility (their BSDF candidates are
-    /// resampled) while the others' need not ([`super::RestirDiSettings::glossy_filtered`]).
-    pub glossy_filtered: bool,
+    /// Whether a domain's target includes visibility, indexed by its glossiness
+    /// ([`super::RestirDiSettings::filtered_at`] of `false`, `true`).
+    pub filtered_at: [bool; 2],
 }
 
 impl Resampling for DiShift<'_> {
@@ -81,7 +81,7 @@ impl Resampling for DiShift<'_> {
     }
 
     fn filtered(&self, domain: &Domain) -> bool {
-        self.glossy_filtered && domain.glossy
+        self.filtered_at[usize::from(domain.glossy)]
     }
 }
 
@@ -116,9 +116,13 @@ mod tests {
         let domains = crate::integrators::domain::test_domains(&world);
         let technique = DiShift {
             world: &world,
-            glossy_filtered: filtering == Filtering::Glossy,
+            filtered_at: match filtering {
+                Filtering::None => [false, false],
+                Filtering::All => [true, true],
+                Filtering::Glossy => [false, true],
+            },
         };
-        let params = ReuseParams::for_weights(mode, filtering == Filtering::All);
+        let params = ReuseParams::for_weights(mode);
         let lights = &world.lights;
         let mut rng = Rng::new(2020, 7);
         let mut tally = UnitSumTally::default();
@@ -137,8 +141,7 @@ mod tests {
             let Some(s0) = technique.shift(&sample, picked[0], picked[0]) else {
                 continue;
             };
-            let filtered0 = params.filtered || technique.filtered(picked[0]);
-            if filtered0 && !technique.visible(picked[0], &s0) {
+            if technique.filtered(picked[0]) && !technique.visible(picked[0], &s0) {
                 continue;
             }
             let reservoirs: Vec<DiReservoir> = picked

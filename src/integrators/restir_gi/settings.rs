@@ -90,8 +90,7 @@ impl RestirGiSettings {
             .map_err(RestirGiError::InvalidSetting)
     }
 
-    /// The settings of the generic reuse passes. GI's domains are visibility-filtered: a sample
-    /// point is the first hit of a ray from the pixel, so it is visible by construction.
+    /// The settings of the generic reuse passes.
     pub(crate) fn reuse_params(&self) -> ReuseParams {
         ReuseParams {
             temporal: self.temporal,
@@ -102,7 +101,6 @@ impl RestirGiSettings {
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,
             bias_correction: self.bias_correction,
-            filtered: true,
             #[cfg(test)]
             fault: crate::integrators::reuse::mis::MisFault::None,
         }

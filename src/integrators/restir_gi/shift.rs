@@ -115,6 +115,12 @@ impl Resampling for GiShift<'_> {
         })
     }
 
+    /// Every domain: a sample point is the first hit of its pixel's ray, visible from its own
+    /// domain by construction.
+    fn filtered(&self, _: &Domain) -> bool {
+        true
+    }
+
     fn visible(&self, at: &Domain, shifted: &Shifted<GiSample, ()>) -> bool {
         let y = &shifted.sample;
         self.world.visible(at.p, at.ng, y.p, y.ng)

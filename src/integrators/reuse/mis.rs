@@ -6,8 +6,7 @@
 //! contribution weight W_i, confidence c_i and domain q_i. Its resampling weight at the
 //! canonical domain q is `w_i = m_i · T_q(shift_{i→q}(y_i)) · W_i · |J_{i→q}|`, the output has
 //! `W = Σ w_i / T_q(y)` and confidence `Σ c_i`. T_j is the target of domain j: `p̂_{q_j}`, or
-//! `p̂_{q_j} · V(q_j, ·)` when domain j is visibility-filtered ([`ReuseParams::filtered`] for
-//! every domain, [`Resampling::filtered`] for the domains it names);
+//! `p̂_{q_j} · V(q_j, ·)` when domain j is visibility-filtered ([`Resampling::filtered`]);
 //! each visibility evaluation is one shadow ray, counted in [`MisCounters`]. Below,
 //! `T̃_j(y_i) = T_j(shift_{i→j}(y_i)) · |J_{i→j}|` (with `T̃_i(y_i) = T_i(y_i)`), the target of
 //! domain j at input i's sample in input i's measure.
@@ -71,18 +70,13 @@ struct Targets<'t, 'a, R: Resampling> {
 }
 
 impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
-    /// Nothing evaluated yet; `filtered` includes visibility in every target, and
-    /// [`Resampling::filtered`] in those of the domains it names (neither for the 1/M mode,
-    /// whose weights read no target: `mode_filters` false).
-    fn new(
-        technique: &'t R,
-        inputs: &'a [ReuseInput<'a, R>],
-        filtered: bool,
-        mode_filters: bool,
-    ) -> Self {
+    /// Nothing evaluated yet; visibility is included in the targets of the domains
+    /// [`Resampling::filtered`] names (of none for the 1/M mode, whose weights read no target:
+    /// `mode_filters` false).
+    fn new(technique: &'t R, inputs: &'a [ReuseInput<'a, R>], mode_filters: bool) -> Self {
         let mut flags = [false; MAX_INPUTS];
         for (flag, input) in flags.iter_mut().zip(inputs) {
-            *flag = mode_filters && (filtered || technique.filtered(input.domain));
+            *flag = mode_filters && technique.filtered(input.domain);
         }
         Targets {
             technique,
@@ -155,8 +149,7 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
 
 /// Combines `inputs` (index 0 canonical) at the canonical domain with the MIS weights of
 /// `params.bias_correction`; the unbiased modes trace visibility inside the targets of the
-/// filtered domains (every one when `params.filtered`, else those [`Resampling::filtered`]
-/// names). Returns the combined reservoir and the rays traced.
+/// domains [`Resampling::filtered`] names. Returns the combined reservoir and the rays traced.
 pub fn combine<R: Resampling>(
     technique: &R,
     inputs: &[ReuseInput<'_, R>],
@@ -168,12 +161,7 @@ pub fn combine<R: Resampling>(
     let inputs = &inputs[..n];
     let mode = params.bias_correction;
     // The 1/M mode never traces visibility: its target is the unshadowed p̂.
-    let mut t = Targets::new(
-        technique,
-        inputs,
-        params.filtered,
-        mode != BiasCorrection::None,
-    );
+    let mut t = Targets::new(technique, inputs, mode != BiasCorrection::None);
     let c_total: f32 = inputs.iter().map(|r| r.confidence).sum();
     let mut out = PixelReservoir::default();
     let mut selected = None;
@@ -297,7 +285,6 @@ pub(crate) fn weights_of_own_samples<R: Resampling>(
     let mut t = Targets::new(
         technique,
         inputs,
-        params.filtered,
         params.bias_correction != BiasCorrection::None,
     );
     let c_total: f32 = inputs.iter().map(|r| r.confidence).sum();
@@ -439,10 +426,13 @@ mod tests {
     struct Affine {
         /// The negative control of the end-to-end test: report |J| = 1 for every shift.
         drop_jacobian: bool,
+        /// Every domain's target includes visibility.
+        filtered: bool,
     }
 
     const AFFINE: Affine = Affine {
         drop_jacobian: false,
+        filtered: false,
     };
 
     impl Resampling for Affine {
@@ -470,14 +460,15 @@ mod tests {
         fn visible(&self, at: &Line, shifted: &Shifted<f32, ()>) -> bool {
             shifted.sample < at.wall
         }
-    }
 
-    fn params(mode: BiasCorrection, filtered: bool) -> ReuseParams {
-        ReuseParams::for_weights(mode, filtered)
+        fn filtered(&self, _: &Line) -> bool {
+            self.filtered
+        }
     }
 
     /// `(worst |Σ m_i − 1|, cases where the sum was off by more than 1e-4, cases checked)`.
     fn check(mode: BiasCorrection, filtered: bool) -> (f32, usize, usize) {
+        let technique = Affine { filtered, ..AFFINE };
         let mut rng = Rng::new(2022, 6);
         let mut tally = UnitSumTally::default();
         for _ in 0..20_000 {
@@ -502,7 +493,7 @@ mod tests {
                 .iter()
                 .map(|d| {
                     let y = d.a + d.s * (y0 - d0.a) / d0.s;
-                    let mut r = holding(&AFFINE, y, d, 1.0);
+                    let mut r = holding(&technique, y, d, 1.0);
                     // Some inputs know their sample's visibility, as after visibility reuse.
                     r.visible = y < d.wall && rng.next_f32() < 0.5;
                     r
@@ -516,9 +507,9 @@ mod tests {
                 })
                 .collect();
             tally.record(&weights_of_own_samples(
-                &AFFINE,
+                &technique,
                 &inputs,
-                &params(mode, filtered),
+                &ReuseParams::for_weights(mode),
             ));
         }
         (tally.worst, tally.off, tally.checked)
@@ -587,7 +578,12 @@ mod tests {
                     confidence: confidences[i],
                 })
                 .collect();
-            let (out, _) = combine(technique, &inputs, &params(mode, false), &mut rng);
+            let (out, _) = combine(
+                technique,
+                &inputs,
+                &ReuseParams::for_weights(mode),
+                &mut rng,
+            );
             let f = out
                 .reservoir
                 .y
@@ -622,6 +618,7 @@ mod tests {
             );
             let wrong = Affine {
                 drop_jacobian: true,
+                ..AFFINE
             };
             let (rel, z, _) = combined_estimate(&wrong, mode);
             println!("{mode}, |J| = 1: {:+.3}% (z = {z:.2})", 100.0 * rel);

@@ -100,9 +100,6 @@ pub struct ReuseParams {
     pub depth_threshold: f32,
     /// MIS weights of reuse.
     pub bias_correction: BiasCorrection,
-    /// The domains' supports are visibility-filtered: the unbiased modes then include
-    /// visibility in their targets (docs/restir.md §6, "ray-traced" bias correction).
-    pub filtered: bool,
     /// A test-only corruption of the MIS weights (the negative control of the unbiasedness
     /// tests).
     #[cfg(test)]
@@ -143,7 +140,7 @@ impl ReuseParams {
 #[cfg(test)]
 impl ReuseParams {
     /// Settings for tests of the MIS weights alone (the pass settings are unused there).
-    pub(crate) fn for_weights(bias_correction: BiasCorrection, filtered: bool) -> Self {
+    pub(crate) fn for_weights(bias_correction: BiasCorrection) -> Self {
         ReuseParams {
             temporal: true,
             m_cap: 20.0,
@@ -153,7 +150,6 @@ impl ReuseParams {
             normal_threshold: 0.9,
             depth_threshold: 0.1,
             bias_correction,
-            filtered,
             fault: mis::MisFault::None,
         }
     }
@@ -228,11 +224,8 @@ pub trait Resampling: Sync {
     /// Whether the shifted sample is unoccluded from `at` (one shadow ray).
     fn visible(&self, at: &Self::Domain, shifted: &Shifted<Self::Sample, Self::Eval>) -> bool;
 
-    /// Whether `domain`'s support is visibility-filtered by the domain itself (its target is
-    /// `p̂ · V`), beside every domain being so when [`ReuseParams::filtered`] is set. None by
-    /// default.
-    fn filtered(&self, domain: &Self::Domain) -> bool {
-        let _ = domain;
-        false
-    }
+    /// Whether `domain`'s support is visibility-filtered (its target is `p̂ · V`): the unbiased
+    /// modes then include visibility in its target (docs/restir.md §6, "ray-traced" bias
+    /// correction).
+    fn filtered(&self, domain: &Self::Domain) -> bool;
 }
