@@ -238,21 +238,6 @@ pub(crate) fn bsdf_candidate(
     stop: Stop,
     rays: &mut u64,
 ) -> Option<(LightPoint, Option<TriangleEmission>, Contribution)> {
-    let point = bsdf_ray(world, domain, u_lobe, u, stop, rays)?;
-    let emission = world.lights.emission(&world.scene, &point);
-    let c = domain.contribution_of(world, &point, emission.as_ref())?;
-    Some((point, emission, c))
-}
-
-/// The light point of [`bsdf_candidate`]'s ray, if any.
-fn bsdf_ray(
-    world: &World,
-    domain: &Domain,
-    u_lobe: f32,
-    u: Vec2,
-    stop: Stop,
-    rays: &mut u64,
-) -> Option<LightPoint> {
     let bs = domain.bsdf.sample(domain.wo, u_lobe, u)?;
     if !(bs.wi.dot(domain.ng) > 0.0 && bs.pdf_solid_angle > 0.0) {
         return None;
@@ -267,9 +252,16 @@ fn bsdf_ray(
         Stop::Covered => world.intersect_covered(&ray),
         Stop::Any => world.intersect(&ray),
     };
-    let Some(hit) = hit else {
-        return world.lights.environment_point(bs.wi);
+    let point = match hit {
+        None => world.lights.environment_point(bs.wi)?,
+        Some(hit) => {
+            let light = world.lights.light_of_hit(hit.instance, hit.prim)?;
+            world
+                .lights
+                .triangle_point(light, Vec2::new(hit.u, hit.v))?
+        }
     };
-    let light = world.lights.light_of_hit(hit.instance, hit.prim)?;
-    world.lights.triangle_point(light, Vec2::new(hit.u, hit.v))
+    let emission = world.lights.emission(&world.scene, &point);
+    let c = domain.contribution_of(world, &point, emission.as_ref())?;
+    Some((point, emission, c))
 }
