@@ -190,6 +190,10 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return Vec3::ZERO;
         }
+        if self.specular == 0.0 && self.metallic == 0.0 {
+            // Lambertian: what the expression below gives, without computing its zero terms.
+            return self.diffuse;
+        }
         let h = (wo + wi).normalize();
         let v_dot_h = wo.dot(h).abs();
         let s = ggx_specular(self.alpha, wo.z, wi.z, h.z);
