@@ -54,8 +54,13 @@ impl SurfaceParams {
     /// True when the surface has a specular lobe (metallic or dielectric) with GGX α below
     /// [`GLOSSY_MAX_ALPHA`]; a Lambertian surface (no specular lobe) never is.
     pub fn is_glossy(&self) -> bool {
-        let lambertian = self.metallic == 0.0 && self.specular == 0.0;
-        !lambertian && self.roughness * self.roughness < GLOSSY_MAX_ALPHA
+        !self.is_lambertian() && self.roughness * self.roughness < GLOSSY_MAX_ALPHA
+    }
+
+    /// True when the BRDF is exactly Lambertian, `base_color / π` on the upper hemisphere (no
+    /// specular layer, not metallic).
+    pub fn is_lambertian(&self) -> bool {
+        self.metallic == 0.0 && self.specular == 0.0
     }
 }
 
