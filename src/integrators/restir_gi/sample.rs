@@ -138,3 +138,61 @@ impl GiSample {
         (f.max_element() > 0.0 && f.is_finite() && cos_s > 0.0).then_some(f)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::{Continuation, GiSample, Outgoing};
+    use crate::materials::{Bsdf, SurfaceParams};
+    use crate::sampling::warp::sample_uniform_sphere;
+    use crate::sampling::Rng;
+
+    /// The Lambertian shortcut of `radiance_toward` gives what the BSDF gives, bit for bit, on
+    /// both sides of the shading normal.
+    #[test]
+    fn a_lambertian_sample_point_reflects_what_its_bsdf_does() {
+        let mut rng = Rng::new(3, 0);
+        for _ in 0..5000 {
+            let ns = sample_uniform_sphere(rng.next_vec2());
+            let surface = SurfaceParams {
+                base_color: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
+                metallic: 0.0,
+                specular: 0.0,
+                roughness: rng.next_f32(),
+                ..SurfaceParams::default()
+            };
+            let paths = [(); 2].map(|_| Continuation {
+                wi: sample_uniform_sphere(rng.next_vec2()),
+                r: if rng.next_f32() < 0.2 {
+                    Vec3::ZERO
+                } else {
+                    Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32())
+                },
+            });
+            let y = GiSample {
+                p: Vec3::ZERO,
+                ng: ns,
+                ns,
+                surface,
+                outgoing: Outgoing::Reconnectable(paths),
+            };
+            let wo = sample_uniform_sphere(rng.next_vec2());
+            let bsdf = Bsdf::new(&surface, ns);
+            let want: Vec3 = if wo.dot(ns) > 0.0 {
+                paths
+                    .iter()
+                    .filter(|c| c.r != Vec3::ZERO)
+                    .map(|c| bsdf.eval(wo, c.wi) * c.r)
+                    .sum()
+            } else {
+                Vec3::ZERO
+            };
+            let got = y.radiance_toward(wo);
+            assert_eq!(
+                got.to_array().map(f32::to_bits),
+                want.to_array().map(f32::to_bits)
+            );
+        }
+    }
+}
