@@ -175,6 +175,13 @@ impl Bsdf {
         }
     }
 
+    /// The value of a Lambertian BRDF ([`SurfaceParams::is_lambertian`]) for any two
+    /// directions above its shading normal, without building its frame: what
+    /// [`Bsdf::eval`] gives there, bit for bit. `None` for any other BRDF.
+    pub fn lambertian_value(params: &SurfaceParams) -> Option<Vec3> {
+        params.is_lambertian().then(|| params.base_color / PI)
+    }
+
     /// The shading normal.
     pub fn normal(&self) -> Vec3 {
         self.frame.z

@@ -31,8 +31,6 @@
 //! `p̂_q(y) = luminance(f_q(ω) |cos θ_q| L̂(x_s → q))`, unshadowed; emission of x_s itself is
 //! direct light and belongs to ReSTIR DI.
 
-use std::f32::consts::PI;
-
 use glam::Vec3;
 
 use crate::integrators::domain::Domain;
@@ -89,20 +87,19 @@ impl GiSample {
         }
         match &self.outgoing {
             Outgoing::Fixed(l) => *l,
-            Outgoing::Reconnectable(paths) if self.surface.is_lambertian() => {
-                // What the BSDF below gives, without building its frame: base_color / π where
-                // both directions lie above the shading normal.
-                if wo.dot(self.ns) <= 0.0 {
-                    return Vec3::ZERO;
-                }
-                let f = self.surface.base_color / PI;
-                paths
-                    .iter()
-                    .filter(|c| c.r != Vec3::ZERO && c.wi.dot(self.ns) > 0.0)
-                    .map(|c| f * c.r)
-                    .sum()
-            }
             Outgoing::Reconnectable(paths) => {
+                if let Some(f) = Bsdf::lambertian_value(&self.surface) {
+                    // What the BSDF below gives, without building its frame: its one value
+                    // where both directions lie above the shading normal.
+                    if wo.dot(self.ns) <= 0.0 {
+                        return Vec3::ZERO;
+                    }
+                    return paths
+                        .iter()
+                        .filter(|c| c.r != Vec3::ZERO && c.wi.dot(self.ns) > 0.0)
+                        .map(|c| f * c.r)
+                        .sum();
+                }
                 let bsdf = Bsdf::new(&self.surface, self.ns);
                 let wo_local = bsdf.to_local(wo);
                 paths
