@@ -182,6 +182,12 @@ impl Bsdf {
         params.is_lambertian().then(|| params.base_color / PI)
     }
 
+    /// No specular layer and no metal: the BRDF is `base_color / π`.
+    #[inline]
+    fn is_lambertian(&self) -> bool {
+        self.specular == 0.0 && self.metallic == 0.0
+    }
+
     /// The shading normal.
     pub fn normal(&self) -> Vec3 {
         self.frame.z
@@ -197,7 +203,7 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return Vec3::ZERO;
         }
-        if self.specular == 0.0 && self.metallic == 0.0 {
+        if self.is_lambertian() {
             // Lambertian: what the expression below gives, without computing its zero terms.
             return self.diffuse;
         }
@@ -301,7 +307,18 @@ impl Bsdf {
 
     /// [`Bsdf::eval`] for an ωo given in the local frame (`wo_local = self.to_local(wo)`): the
     /// same value, cheaper when one ωo meets many ωi (resampling light candidates).
+    #[inline(always)]
     pub fn eval_with_local_wo(&self, wo_local: Vec3, wi: Vec3) -> Vec3 {
+        if self.is_lambertian() {
+            // eval_local's first two tests and its Lambertian value, with wi's local z alone:
+            // the same value bit for bit (NaN included), without the frame's other two rows.
+            let wi_z = wi.dot(self.frame.z);
+            return if wo_local.z <= 0.0 || wi_z <= 0.0 {
+                Vec3::ZERO
+            } else {
+                self.diffuse
+            };
+        }
         self.eval_local(wo_local, self.frame.to_local(wi))
     }
 
