@@ -89,6 +89,10 @@ typedef enum restir_light_sampler {
   // A light BVH choosing lights by their importance at the shading point (ReSTIR DI then
   // draws its light candidates without light tiles).
   RESTIR_LIGHT_SAMPLER_TREE = 2,
+  // Each part's own default, as the command line without `--light-sampler`: the tree for
+  // next-event estimation on paths (the path tracer, ReSTIR GI's paths), power for ReSTIR
+  // DI's light candidates (drawn through light tiles).
+  RESTIR_LIGHT_SAMPLER_DEFAULT = 3,
 } restir_light_sampler;
 
 // Samplers of the pixels' uniform numbers (the `sampler` field). Stable values.
@@ -244,7 +248,7 @@ typedef struct restir_render_settings {
   // Longest path in bounces (1 = direct lighting only), for the path tracer and
   // RESTIR_INTEGRATOR_RESTIR. Default 8.
   uint32_t max_depth;
-  // A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_POWER.
+  // A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_DEFAULT.
   uint32_t light_sampler;
   // The camera by name or index (as the command line's `--camera`), or NULL for the scene's
   // first camera, or a camera framing the scene when it has none. Default NULL. Only read

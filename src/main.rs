@@ -85,8 +85,9 @@ struct RenderArgs {
     /// Longest path in bounces (1 = direct lighting only).
     #[arg(long)]
     max_depth: Option<u32>,
-    /// How lights are chosen for next-event estimation and ReSTIR's light candidates: uniform,
-    /// power, or tree (a light BVH choosing by importance at the shading point).
+    /// How lights are chosen for next-event estimation and ReSTIR DI's light candidates:
+    /// uniform, power, or tree (a light BVH choosing by importance at the shading point); when
+    /// not given, each part's default.
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
     /// Where the pixels' uniform numbers come from: sobol (Owen-scrambled Sobol' points) or
@@ -265,7 +266,14 @@ fn path_defaults() -> Vec<(&'static str, String)> {
     let d = PathSettings::default();
     vec![
         ("max_depth", d.max_depth.to_string()),
-        ("light_sampler", d.light_sampler.to_string()),
+        (
+            "light_sampler",
+            format!(
+                "{} for next-event estimation on paths, {} for ReSTIR DI's light candidates",
+                d.light_sampler,
+                RestirDiSettings::default().light_sampler
+            ),
+        ),
     ]
 }
 
@@ -1255,14 +1263,30 @@ mod tests {
             } else {
                 "restir-di"
             };
-            let plain = ["restir", "render", "--integrator", integrator];
-            let mut given = plain.to_vec();
-            given.extend([long.as_str(), value.as_str()]);
-            assert_eq!(
-                settings_of(&given),
-                settings_of(&plain),
-                "render {long} {value} (the default its help shows) differs from leaving it out"
-            );
+            // The light sampler's help names one default per part: each is checked where it
+            // applies.
+            let explicit = if *id == "light_sampler" {
+                vec![
+                    ("path", PathSettings::default().light_sampler.to_string()),
+                    (
+                        "restir-di",
+                        RestirDiSettings::default().light_sampler.to_string(),
+                    ),
+                ]
+            } else {
+                vec![(integrator, value.clone())]
+            };
+            for (integrator, value) in explicit {
+                let plain = ["restir", "render", "--integrator", integrator];
+                let mut given = plain.to_vec();
+                given.extend([long.as_str(), value.as_str()]);
+                assert_eq!(
+                    settings_of(&given),
+                    settings_of(&plain),
+                    "render {long} {value} (the default its help shows) differs from leaving it \
+                     out"
+                );
+            }
         }
         // The README's option tables state the same defaults.
         let readme = include_str!("../README.md");

@@ -172,6 +172,8 @@ pub enum Method {
     PathUniform,
     /// Path tracer, `max_depth = 1`, power light selection (the baseline of the ratios).
     PathPower,
+    /// Path tracer, `max_depth = 1`, the light tree (the path tracer's default).
+    PathTree,
     /// Plain RIS with M candidates: ReSTIR DI without temporal, spatial or visibility reuse.
     Ris,
     /// ReSTIR DI, bias correction `none` (1/M weights; biased).
@@ -187,9 +189,10 @@ pub enum Method {
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 7] = [
+    pub const ALL: [Method; 8] = [
         Method::PathUniform,
         Method::PathPower,
+        Method::PathTree,
         Method::Ris,
         Method::RestirNone,
         Method::RestirTalbot,
@@ -202,6 +205,7 @@ impl Method {
         match self {
             Method::PathUniform => "path, uniform",
             Method::PathPower => "path, power",
+            Method::PathTree => "path, tree",
             Method::Ris => "RIS (no reuse)",
             Method::RestirNone => "ReSTIR DI, none",
             Method::RestirTalbot => "ReSTIR DI, talbot",
@@ -244,6 +248,7 @@ impl Method {
         match self {
             Method::PathUniform => path(LightSamplerKind::Uniform),
             Method::PathPower => path(LightSamplerKind::Power),
+            Method::PathTree => path(LightSamplerKind::Tree),
             Method::Ris => IntegratorSettings::RestirDi(RestirDiSettings {
                 temporal: false,
                 spatial_passes: 0,
@@ -324,7 +329,7 @@ mod tests {
     fn methods_follow_the_base_restir_settings() {
         let d = BenchSettings::default();
         assert!(d.restir_is_default());
-        assert_eq!(d.methods(), Method::ALL[..6].to_vec());
+        assert_eq!(d.methods(), Method::ALL[..7].to_vec());
         // The rows choose their bias correction: a base differing only there is the default.
         let talbot = BenchSettings {
             restir: RestirDiSettings {
@@ -479,7 +484,10 @@ mod tests {
             assert!(m.iterations() >= 1.0, "{}: no iteration", m.method);
             assert_eq!(
                 m.runs[0].restir_di.is_some(),
-                m.method != Method::PathPower && m.method != Method::PathUniform
+                !matches!(
+                    m.method,
+                    Method::PathPower | Method::PathUniform | Method::PathTree
+                )
             );
         }
         let passes = report.pass_table();

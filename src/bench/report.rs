@@ -653,7 +653,7 @@ mod tests {
         let lines: Vec<&str> = table.lines().collect();
         assert_eq!(lines.len(), 2 + 2 * Method::ALL.len(), "table:\n{table}");
         // Median of (0.1/(i+1) + 0.001, 0.5, 0) is the first run; path, power is i = 1:
-        // corrected 0.05, RIS (i = 2) corrected 0.1/3, ratio 2/3.
+        // corrected 0.05, RIS (i = 3) corrected 0.1/4, ratio 1/2.
         let ris = lines
             .iter()
             .find(|l| l.starts_with("| 1,000 | RIS (no reuse) |"))
@@ -661,7 +661,7 @@ mod tests {
         // Surfaces: halved relMSEs and reference, the same ratio.
         assert_eq!(
             *ris,
-            "| 1,000 | RIS (no reuse) | 1.7167e-2 | 0.667x | 3.4333e-2 | 0.667x | 20 | 50.0 |",
+            "| 1,000 | RIS (no reuse) | 1.3000e-2 | 0.500x | 2.6000e-2 | 0.500x | 20 | 50.0 |",
         );
         let power = lines
             .iter()

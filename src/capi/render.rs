@@ -62,6 +62,10 @@ pub enum restir_light_sampler {
     /// A light BVH choosing lights by their importance at the shading point (ReSTIR DI then
     /// draws its light candidates without light tiles).
     RESTIR_LIGHT_SAMPLER_TREE = 2,
+    /// Each part's own default, as the command line without `--light-sampler`: the tree for
+    /// next-event estimation on paths (the path tracer, ReSTIR GI's paths), power for ReSTIR
+    /// DI's light candidates (drawn through light tiles).
+    RESTIR_LIGHT_SAMPLER_DEFAULT = 3,
 }
 
 /// Samplers of the pixels' uniform numbers (the `sampler` field). Stable values.
@@ -123,7 +127,7 @@ pub struct restir_render_settings {
     /// Longest path in bounces (1 = direct lighting only), for the path tracer and
     /// RESTIR_INTEGRATOR_RESTIR. Default 8.
     pub max_depth: u32,
-    /// A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_POWER.
+    /// A `restir_light_sampler` value. Default RESTIR_LIGHT_SAMPLER_DEFAULT.
     pub light_sampler: u32,
     /// The camera by name or index (as the command line's `--camera`), or NULL for the scene's
     /// first camera, or a camera framing the scene when it has none. Default NULL. Only read
@@ -217,7 +221,7 @@ impl Versioned for restir_render_settings {
             threads: 0,
             integrator: restir_integrator::RESTIR_INTEGRATOR_PATH as u32,
             max_depth: path.max_depth,
-            light_sampler: light_sampler_code(path.light_sampler) as u32,
+            light_sampler: restir_light_sampler::RESTIR_LIGHT_SAMPLER_DEFAULT as u32,
             camera: std::ptr::null(),
             sampler: sampler_code(SamplerKind::default()) as u32,
             restir_di: std::ptr::null(),
@@ -243,14 +247,6 @@ pub(super) fn emitter_sampling_code(sampling: EmitterSampling) -> restir_emitter
     match sampling {
         EmitterSampling::Texel => restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_TEXEL,
         EmitterSampling::Uniform => restir_emitter_sampling::RESTIR_EMITTER_SAMPLING_UNIFORM,
-    }
-}
-
-fn light_sampler_code(kind: LightSamplerKind) -> restir_light_sampler {
-    match kind {
-        LightSamplerKind::Uniform => restir_light_sampler::RESTIR_LIGHT_SAMPLER_UNIFORM,
-        LightSamplerKind::Power => restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER,
-        LightSamplerKind::Tree => restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE,
     }
 }
 
@@ -403,18 +399,22 @@ pub(super) unsafe fn render_settings(
         }
         Budget::Samples(s.spp)
     };
+    // `None`: each part's default.
     let light_sampler = match s.light_sampler {
         v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_UNIFORM as u32 => {
-            LightSamplerKind::Uniform
+            Some(LightSamplerKind::Uniform)
         }
         v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER as u32 => {
-            LightSamplerKind::Power
+            Some(LightSamplerKind::Power)
         }
-        v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE as u32 => LightSamplerKind::Tree,
+        v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE as u32 => {
+            Some(LightSamplerKind::Tree)
+        }
+        v if v == restir_light_sampler::RESTIR_LIGHT_SAMPLER_DEFAULT as u32 => None,
         v => {
             return Err(CapiError::InvalidArgument(format!(
                 "settings.light_sampler {v} is not a restir_light_sampler (0 uniform, 1 power, 2 \
-                 tree)"
+                 tree, 3 default)"
             )))
         }
     };
@@ -459,10 +459,11 @@ pub(super) unsafe fn render_settings(
             if gi_options.is_some() {
                 return Err(gi_needs_restir());
             }
+            let d = PathSettings::default();
             IntegratorSettings::Path(PathSettings {
                 max_depth: s.max_depth,
-                light_sampler,
-                ..PathSettings::default()
+                light_sampler: light_sampler.unwrap_or(d.light_sampler),
+                ..d
             })
         }
         v if v == restir_integrator::RESTIR_INTEGRATOR_RESTIR_DI as u32 => {

@@ -200,13 +200,16 @@ impl Versioned for restir_gi_settings {
     }
 }
 
-/// The ReSTIR DI settings of a render with `light_sampler`: the library's defaults for NULL
-/// options (light tiles off with the tree, as the command line does), else the caller's.
+/// The ReSTIR DI settings of a render with `light_sampler` (`None`: the DI default): the
+/// library's defaults for NULL options (light tiles off with the tree, as the command line
+/// does), else the caller's.
 pub(super) fn di_settings(
     options: Option<&restir_di_settings>,
-    light_sampler: LightSamplerKind,
+    light_sampler: Option<LightSamplerKind>,
 ) -> Result<RestirDiSettings, CapiError> {
-    let base = RestirDiSettings::default().with_light_sampler(light_sampler);
+    let d = RestirDiSettings::default();
+    let base = light_sampler.map_or(d.clone(), |k| d.with_light_sampler(k));
+    let light_sampler = base.light_sampler;
     let s = match options {
         None => base,
         Some(o) => {
@@ -242,17 +245,18 @@ pub(super) fn di_settings(
     Ok(s)
 }
 
-/// The ReSTIR GI settings of a render with `max_depth` and `light_sampler`: the library's
-/// defaults for NULL options, else the caller's.
+/// The ReSTIR GI settings of a render with `max_depth` and `light_sampler` (`None`: the GI
+/// default): the library's defaults for NULL options, else the caller's.
 pub(super) fn gi_settings(
     options: Option<&restir_gi_settings>,
     max_depth: u32,
-    light_sampler: LightSamplerKind,
+    light_sampler: Option<LightSamplerKind>,
 ) -> Result<RestirGiSettings, CapiError> {
+    let d = RestirGiSettings::default();
     let base = RestirGiSettings {
         max_depth,
-        light_sampler,
-        ..RestirGiSettings::default()
+        light_sampler: light_sampler.unwrap_or(d.light_sampler),
+        ..d
     };
     let s = match options {
         None => base,

@@ -887,6 +887,33 @@ fn default_settings_are_the_library_defaults() {
         IntegratorSettings::Restir(crate::integrators::RestirSettings::default())
     );
     assert_eq!(rs.sampler, SamplerKind::default());
+    // A light sampler given applies to every part; the default leaves each its own.
+    for kind in crate::lights::LightSamplerKind::ALL {
+        s.light_sampler = match kind {
+            crate::lights::LightSamplerKind::Uniform => {
+                restir_light_sampler::RESTIR_LIGHT_SAMPLER_UNIFORM
+            }
+            crate::lights::LightSamplerKind::Power => {
+                restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER
+            }
+            crate::lights::LightSamplerKind::Tree => {
+                restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE
+            }
+        } as u32;
+        // SAFETY: as above.
+        let rs = unsafe { render_settings(&s, &*scene.0) }
+            .expect("valid settings")
+            .settings;
+        let IntegratorSettings::Restir(r) = rs.integrator else {
+            panic!("not restir: {:?}", rs.integrator);
+        };
+        assert_eq!((r.di.light_sampler, r.gi.light_sampler), (kind, kind));
+    }
+    assert_ne!(
+        PathSettings::default().light_sampler,
+        RestirDiSettings::default().light_sampler,
+        "the check of RESTIR_LIGHT_SAMPLER_DEFAULT above needs defaults that differ"
+    );
     // The header documents the same defaults.
     let header = include_str!("../../include/restir.h");
     let d = PathSettings::default();

@@ -32,7 +32,10 @@ impl Default for PathSettings {
     fn default() -> Self {
         PathSettings {
             max_depth: 8,
-            light_sampler: LightSamplerKind::Power,
+            // The light tree: at equal time it beat power selection by 4-5x in relMSE on the
+            // many-light plaza (1k and 32k lights) and on the default room too, though each
+            // path sample costs up to 2x (README, "--light-sampler").
+            light_sampler: LightSamplerKind::Tree,
             rr_start: 3,
         }
     }

@@ -170,13 +170,14 @@ impl LightSampler for PowerLightSampler {
     }
 }
 
-/// Which light sampler to build (the CLI's `--light-sampler`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+/// Which light sampler to build (the CLI's `--light-sampler`). Each user states its own
+/// default ([`PathSettings`](crate::integrators::PathSettings) for next-event estimation,
+/// [`RestirDiSettings`](crate::integrators::RestirDiSettings) for ReSTIR DI's candidates).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum LightSamplerKind {
     /// [`UniformLightSampler`].
     Uniform,
-    /// [`PowerLightSampler`] (the default).
-    #[default]
+    /// [`PowerLightSampler`].
     Power,
     /// [`TreeLightSampler`]: a light BVH, importance at the receiver.
     Tree,
@@ -439,7 +440,6 @@ mod tests {
         for kind in LightSamplerKind::ALL {
             assert_eq!(kind.to_string().parse(), Ok(kind));
         }
-        assert_eq!(LightSamplerKind::default(), LightSamplerKind::Power);
         let scene = scene();
         let lights = LightSet::new(&scene);
         let uniform = LightSamplerKind::Uniform.build(&scene, &lights);

@@ -75,15 +75,77 @@ impl LightBounds {
         }
     }
 
-    /// The conservative importance of these lights at the receiver `ctx` (§13.2):
+    /// The surface area of the box with every side grown by `pad` (so that boxes of aligned
+    /// point lights, flat or thin, still compare by their extent).
+    fn padded_area(&self, pad: f32) -> f32 {
+        let d = (self.max - self.min).max(Vec3::ZERO) + Vec3::splat(pad);
+        2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+    }
+
+    /// The split cost of §13.3: `Φ · M_Ω · area`, `M_Ω` the solid-angle measure of the normal
+    /// cone widened by the emission angle.
+    fn cost(&self, pad: f32) -> f32 {
+        let theta_o = self.cos_theta_o.clamp(-1.0, 1.0).acos();
+        let theta_e = self.cos_theta_e.clamp(-1.0, 1.0).acos();
+        let theta_w = (theta_o + theta_e).min(std::f32::consts::PI);
+        let sin_o = theta_o.sin();
+        let pi = std::f32::consts::PI;
+        let m_omega = 2.0 * pi * (1.0 - self.cos_theta_o)
+            + 0.5
+                * pi
+                * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o
+                    + self.cos_theta_o);
+        self.phi * m_omega * self.padded_area(pad)
+    }
+}
+
+/// A node's bounds as its importance reads them, with what depends on the node alone (the
+/// box's centre, half extent and bounding radius, `sin θ_o`, the slack thresholds) computed
+/// once when the tree is built: the same arithmetic as from the [`LightBounds`], bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct NodeImportance {
+    centre: Vec3,
+    half: Vec3,
+    /// Squared radius of the box's bounding sphere.
+    r2: f32,
+    /// `−COS_SLACK · |half|`, the margin of the horizon test.
+    horizon_margin: f32,
+    phi: f32,
+    w: Vec3,
+    cos_theta_o: f32,
+    sin_theta_o: f32,
+    /// `cos θ_e − COS_SLACK`.
+    cos_theta_e_slack: f32,
+    two_sided: bool,
+}
+
+impl NodeImportance {
+    fn new(b: &LightBounds) -> NodeImportance {
+        let half = 0.5 * (b.max - b.min);
+        NodeImportance {
+            centre: 0.5 * (b.min + b.max),
+            half,
+            r2: 0.25 * (b.max - b.min).length_squared(),
+            horizon_margin: -COS_SLACK * half.length(),
+            phi: b.phi,
+            w: b.w,
+            cos_theta_o: b.cos_theta_o,
+            sin_theta_o: sin_of(b.cos_theta_o),
+            cos_theta_e_slack: b.cos_theta_e - COS_SLACK,
+            two_sided: b.two_sided,
+        }
+    }
+
+    /// The conservative importance of the node's lights at the receiver `ctx` (§13.2):
     /// `Φ · cos θ'_e / d² · cos θ'_i`, with `d` the distance to the box's centre (at least the
     /// radius of its bounding sphere), `θ'_e` the smallest angle the emitters' normals can make
     /// with the direction to the receiver and `θ'_i` the smallest angle a direction into the
     /// box can make with the receiver's normal. 0 only when no light of the box can reach the
     /// receiver.
+    #[inline(always)]
     pub(crate) fn importance(&self, ctx: LightContext) -> f32 {
-        let pc = 0.5 * (self.min + self.max);
-        let r2 = 0.25 * (self.max - self.min).length_squared();
+        let pc = self.centre;
+        let r2 = self.r2;
         let to_receiver = ctx.p - pc;
         let d2_centre = to_receiver.length_squared();
         if !d2_centre.is_finite() {
@@ -110,10 +172,10 @@ impl LightBounds {
         if self.two_sided {
             cos_w = cos_w.abs();
         }
-        let sin_o = sin_of(self.cos_theta_o);
-        let (cos_x, sin_x) = cos_sin_of_difference(cos_w, sin_of(cos_w), self.cos_theta_o, sin_o);
+        let (cos_x, sin_x) =
+            cos_sin_of_difference(cos_w, sin_of(cos_w), self.cos_theta_o, self.sin_theta_o);
         let (cos_p, _) = cos_sin_of_difference(cos_x, sin_x, cos_b, sin_b);
-        if cos_p <= self.cos_theta_e - COS_SLACK {
+        if cos_p <= self.cos_theta_e_slack {
             return 0.0;
         }
         let d2 = d2_centre.max(r2).max(MIN_DIST2);
@@ -121,8 +183,7 @@ impl LightBounds {
         if let Some(n) = ctx.n {
             // The box lies below the receiver's horizon when its support along n does
             // (exact for the box, where the cone of θ_b is loose near or inside the sphere).
-            let half = 0.5 * (self.max - self.min);
-            if n.dot(pc - ctx.p) + n.abs().dot(half) <= -COS_SLACK * half.length() {
+            if n.dot(pc - ctx.p) + n.abs().dot(self.half) <= self.horizon_margin {
                 return 0.0;
             }
             // θ'_i = max(0, θ_i − θ_b), θ_i the angle between n and the direction to the centre.
@@ -138,29 +199,6 @@ impl LightBounds {
         } else {
             importance.min(f32::MAX)
         }
-    }
-
-    /// The surface area of the box with every side grown by `pad` (so that boxes of aligned
-    /// point lights, flat or thin, still compare by their extent).
-    fn padded_area(&self, pad: f32) -> f32 {
-        let d = (self.max - self.min).max(Vec3::ZERO) + Vec3::splat(pad);
-        2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
-    }
-
-    /// The split cost of §13.3: `Φ · M_Ω · area`, `M_Ω` the solid-angle measure of the normal
-    /// cone widened by the emission angle.
-    fn cost(&self, pad: f32) -> f32 {
-        let theta_o = self.cos_theta_o.clamp(-1.0, 1.0).acos();
-        let theta_e = self.cos_theta_e.clamp(-1.0, 1.0).acos();
-        let theta_w = (theta_o + theta_e).min(std::f32::consts::PI);
-        let sin_o = theta_o.sin();
-        let pi = std::f32::consts::PI;
-        let m_omega = 2.0 * pi * (1.0 - self.cos_theta_o)
-            + 0.5
-                * pi
-                * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o
-                    + self.cos_theta_o);
-        self.phi * m_omega * self.padded_area(pad)
     }
 }
 
@@ -218,12 +256,20 @@ fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
     (w, theta_o.cos())
 }
 
-/// One node, in depth-first order: a node's first child follows it, its second child is
-/// `child_or_light` nodes further on.
+/// One node as the builder writes it, in depth-first order: a node's first child follows it,
+/// its second child is `child_or_light` nodes further on.
 #[derive(Clone, Copy, Debug)]
-struct Node {
+struct BuildNode {
     bounds: LightBounds,
     /// For an interior node, the offset of the second child; for a leaf, [`LEAF_BIT`] | light.
+    child_or_light: u32,
+}
+
+/// One node of the built tree: a [`BuildNode`] with its bounds as the importance reads them.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    bounds: NodeImportance,
+    /// As [`BuildNode::child_or_light`].
     child_or_light: u32,
 }
 
@@ -342,14 +388,21 @@ impl TreeLightSampler {
 
         let mut nodes = Vec::new();
         if !items.is_empty() {
-            nodes = vec![
-                Node {
+            let mut built = vec![
+                BuildNode {
                     bounds: items[0].bounds,
                     child_or_light: 0,
                 };
                 2 * items.len() - 1
             ];
-            build(&mut items, &mut nodes, 0, max_depth);
+            build(&mut items, &mut built, 0, max_depth);
+            nodes = built
+                .par_iter()
+                .map(|n| Node {
+                    bounds: NodeImportance::new(&n.bounds),
+                    child_or_light: n.child_or_light,
+                })
+                .collect();
         }
         let mut leaf_of = vec![NO_LEAF; lights.len()];
         let mut trail = vec![0u64; lights.len()];
@@ -563,13 +616,13 @@ fn ceil_log2(n: usize) -> u32 {
 
 /// Builds the subtree of `items` (at least one) into `nodes` (exactly `2·len − 1` of them) at
 /// `depth` below the root, no leaf deeper than `max_depth` (§13.3).
-fn build(items: &mut [BuildLight], nodes: &mut [Node], depth: u32, max_depth: u32) {
+fn build(items: &mut [BuildLight], nodes: &mut [BuildNode], depth: u32, max_depth: u32) {
     debug_assert_eq!(nodes.len(), 2 * items.len() - 1);
     let bounds = items[1..]
         .iter()
         .fold(items[0].bounds, |b, it| b.union(&it.bounds));
     if items.len() == 1 {
-        nodes[0] = Node {
+        nodes[0] = BuildNode {
             bounds,
             child_or_light: LEAF_BIT | items[0].light,
         };
@@ -579,7 +632,7 @@ fn build(items: &mut [BuildLight], nodes: &mut [Node], depth: u32, max_depth: u3
     let (left_items, right_items) = items.split_at_mut(split);
     let (node, rest) = nodes.split_at_mut(1);
     let (left_nodes, right_nodes) = rest.split_at_mut(2 * split - 1);
-    node[0] = Node {
+    node[0] = BuildNode {
         bounds,
         child_or_light: 2 * split as u32,
     };

@@ -109,18 +109,15 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
         std::mem::size_of::<restir_di_settings>()
     );
     assert_eq!(
-        di_settings(Some(&di), LightSamplerKind::Power).unwrap(),
+        di_settings(Some(&di), None).unwrap(),
         RestirDiSettings::default()
     );
     let gi = gi_defaults();
     let d = RestirGiSettings::default();
-    assert_eq!(
-        gi_settings(Some(&gi), d.max_depth, d.light_sampler).unwrap(),
-        d
-    );
+    assert_eq!(gi_settings(Some(&gi), d.max_depth, None).unwrap(), d);
     // NULL options are the defaults, light tiles off with the tree as on the command line.
     assert_eq!(
-        di_settings(None, LightSamplerKind::Tree).unwrap(),
+        di_settings(None, Some(LightSamplerKind::Tree)).unwrap(),
         RestirDiSettings::default().with_light_sampler(LightSamplerKind::Tree)
     );
     let dd = RestirDiSettings::default();
@@ -243,7 +240,7 @@ fn a_first_version_di_struct_gets_the_bsdf_strategy_default() {
     o.bsdf_strategy = restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED as u32;
     // SAFETY: `o` is a whole struct, so its first `struct_size` bytes are readable.
     let read = unsafe { crate::capi::read_sized(&o) }.expect("version 1 is a version");
-    let s = di_settings(Some(&read), LightSamplerKind::Power).expect("valid");
+    let s = di_settings(Some(&read), None).expect("valid");
     assert_eq!(s.bsdf_strategy, BsdfStrategy::default());
     // The bytes the caller's version 1 ends before are never read: an init of that size
     // writes nothing past them.
@@ -315,7 +312,7 @@ fn every_restir_option_reaches_the_settings() {
     for (field, change, expect) in di_cases {
         let mut o = di_defaults();
         change(&mut o);
-        let s = di_settings(Some(&o), ls).unwrap_or_else(|e| panic!("{field}: {e}"));
+        let s = di_settings(Some(&o), Some(ls)).unwrap_or_else(|e| panic!("{field}: {e}"));
         assert!(
             expect(&s),
             "restir_di_settings.{field} did not reach the settings: {s:?}"
@@ -350,7 +347,7 @@ fn every_restir_option_reaches_the_settings() {
     for (field, change, expect) in gi_cases {
         let mut o = gi_defaults();
         change(&mut o);
-        let s = gi_settings(Some(&o), 4, ls).unwrap_or_else(|e| panic!("{field}: {e}"));
+        let s = gi_settings(Some(&o), 4, Some(ls)).unwrap_or_else(|e| panic!("{field}: {e}"));
         assert!(
             expect(&s),
             "restir_gi_settings.{field} did not reach the settings: {s:?}"
@@ -1130,7 +1127,15 @@ fn the_readme_states_the_c_settings_defaults() {
         ("`seed`", d.seed.to_string()),
         ("`threads`", d.threads.to_string()),
         ("`max_depth`", path.max_depth.to_string()),
-        ("`light_sampler`", path.light_sampler.to_string()),
+        (
+            "`light_sampler`",
+            format!(
+                "default: {} for next-event estimation on paths, {} for ReSTIR DI's light \
+                 candidates",
+                path.light_sampler,
+                crate::integrators::RestirDiSettings::default().light_sampler
+            ),
+        ),
         ("`sampler`", SamplerKind::default().name().to_string()),
         ("`env`, `background`", "NULL, NULL".to_string()),
         ("`env_strength`", env.strength.to_string()),
