@@ -208,7 +208,10 @@ pub(super) fn di_settings(
     light_sampler: Option<LightSamplerKind>,
 ) -> Result<RestirDiSettings, CapiError> {
     let d = RestirDiSettings::default();
-    let base = light_sampler.map_or(d.clone(), |k| d.with_light_sampler(k));
+    let base = match light_sampler {
+        Some(k) => d.with_light_sampler(k),
+        None => d,
+    };
     let light_sampler = base.light_sampler;
     let s = match options {
         None => base,

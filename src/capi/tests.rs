@@ -909,6 +909,10 @@ fn default_settings_are_the_library_defaults() {
         };
         assert_eq!((r.di.light_sampler, r.gi.light_sampler), (kind, kind));
     }
+    assert_eq!(
+        default_settings().light_sampler,
+        restir_light_sampler::RESTIR_LIGHT_SAMPLER_DEFAULT as u32
+    );
     assert_ne!(
         PathSettings::default().light_sampler,
         RestirDiSettings::default().light_sampler,
@@ -925,6 +929,10 @@ fn default_settings_are_the_library_defaults() {
         format!(
             "A `restir_sampler` value. Default {:?}.",
             sampler_code(SamplerKind::default())
+        ),
+        format!(
+            "A `restir_light_sampler` value. Default {:?}.",
+            restir_light_sampler::RESTIR_LIGHT_SAMPLER_DEFAULT
         ),
     ] {
         assert!(

@@ -33,8 +33,9 @@ impl Default for PathSettings {
         PathSettings {
             max_depth: 8,
             // The light tree: at equal time it beat power selection by 4-5x in relMSE on the
-            // many-light plaza (1k and 32k lights) and on the default room too, though each
-            // path sample costs up to 2x (README, "--light-sampler").
+            // many-light plaza (1k and 32k lights), 1.5-2x on the default scene and the other
+            // many-light scenes, and lost up to 6% with one or two lights, though each path
+            // sample costs up to 2x (README, "Light sampling").
             light_sampler: LightSamplerKind::Tree,
             rr_start: 3,
         }

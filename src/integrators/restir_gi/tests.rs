@@ -525,7 +525,7 @@ fn furnace_matches_its_closed_form() {
 fn restir_image_is_identical_for_one_and_two_threads() {
     let scene = generate::cornell_box();
     let world = crate::world::World::new(scene.clone()).expect("world");
-    // The default power sampler, and the light tree, whose masses depend on the shading points
+    // Power (DI's default) and the light tree (GI's), whose masses depend on the shading points
     // (DI's candidates and the path tracer's NEE inside GI).
     for light_sampler in [
         crate::lights::LightSamplerKind::Power,
