@@ -888,18 +888,22 @@ fn default_settings_are_the_library_defaults() {
     );
     assert_eq!(rs.sampler, SamplerKind::default());
     // A light sampler given applies to every part; the default leaves each its own.
-    for kind in crate::lights::LightSamplerKind::ALL {
-        s.light_sampler = match kind {
-            crate::lights::LightSamplerKind::Uniform => {
-                restir_light_sampler::RESTIR_LIGHT_SAMPLER_UNIFORM
-            }
-            crate::lights::LightSamplerKind::Power => {
-                restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER
-            }
-            crate::lights::LightSamplerKind::Tree => {
-                restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE
-            }
-        } as u32;
+    use crate::lights::LightSamplerKind;
+    for (code, kind) in [
+        (
+            restir_light_sampler::RESTIR_LIGHT_SAMPLER_UNIFORM,
+            LightSamplerKind::Uniform,
+        ),
+        (
+            restir_light_sampler::RESTIR_LIGHT_SAMPLER_POWER,
+            LightSamplerKind::Power,
+        ),
+        (
+            restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE,
+            LightSamplerKind::Tree,
+        ),
+    ] {
+        s.light_sampler = code as u32;
         // SAFETY: as above.
         let rs = unsafe { render_settings(&s, &*scene.0) }
             .expect("valid settings")

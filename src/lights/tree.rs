@@ -256,20 +256,13 @@ fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
     (w, theta_o.cos())
 }
 
-/// One node as the builder writes it, in depth-first order: a node's first child follows it,
-/// its second child is `child_or_light` nodes further on.
-#[derive(Clone, Copy, Debug)]
-struct BuildNode {
-    bounds: LightBounds,
-    /// For an interior node, the offset of the second child; for a leaf, [`LEAF_BIT`] | light.
-    child_or_light: u32,
-}
-
-/// One node of the built tree: a [`BuildNode`] with its bounds as the importance reads them.
+/// One node, in depth-first order: a node's first child follows it, its second child is
+/// `child_or_light` nodes further on.
 #[derive(Clone, Copy, Debug)]
 struct Node {
+    /// The node's bounds, as its importance reads them.
     bounds: NodeImportance,
-    /// As [`BuildNode::child_or_light`].
+    /// For an interior node, the offset of the second child; for a leaf, [`LEAF_BIT`] | light.
     child_or_light: u32,
 }
 
@@ -388,21 +381,14 @@ impl TreeLightSampler {
 
         let mut nodes = Vec::new();
         if !items.is_empty() {
-            let mut built = vec![
-                BuildNode {
-                    bounds: items[0].bounds,
+            nodes = vec![
+                Node {
+                    bounds: NodeImportance::new(&items[0].bounds),
                     child_or_light: 0,
                 };
                 2 * items.len() - 1
             ];
-            build(&mut items, &mut built, 0, max_depth);
-            nodes = built
-                .par_iter()
-                .map(|n| Node {
-                    bounds: NodeImportance::new(&n.bounds),
-                    child_or_light: n.child_or_light,
-                })
-                .collect();
+            build(&mut items, &mut nodes, 0, max_depth);
         }
         let mut leaf_of = vec![NO_LEAF; lights.len()];
         let mut trail = vec![0u64; lights.len()];
@@ -616,13 +602,15 @@ fn ceil_log2(n: usize) -> u32 {
 
 /// Builds the subtree of `items` (at least one) into `nodes` (exactly `2·len − 1` of them) at
 /// `depth` below the root, no leaf deeper than `max_depth` (§13.3).
-fn build(items: &mut [BuildLight], nodes: &mut [BuildNode], depth: u32, max_depth: u32) {
+fn build(items: &mut [BuildLight], nodes: &mut [Node], depth: u32, max_depth: u32) {
     debug_assert_eq!(nodes.len(), 2 * items.len() - 1);
-    let bounds = items[1..]
-        .iter()
-        .fold(items[0].bounds, |b, it| b.union(&it.bounds));
+    let bounds = NodeImportance::new(
+        &items[1..]
+            .iter()
+            .fold(items[0].bounds, |b, it| b.union(&it.bounds)),
+    );
     if items.len() == 1 {
-        nodes[0] = BuildNode {
+        nodes[0] = Node {
             bounds,
             child_or_light: LEAF_BIT | items[0].light,
         };
@@ -632,7 +620,7 @@ fn build(items: &mut [BuildLight], nodes: &mut [BuildNode], depth: u32, max_dept
     let (left_items, right_items) = items.split_at_mut(split);
     let (node, rest) = nodes.split_at_mut(1);
     let (left_nodes, right_nodes) = rest.split_at_mut(2 * split - 1);
-    node[0] = BuildNode {
+    node[0] = Node {
         bounds,
         child_or_light: 2 * split as u32,
     };

@@ -309,17 +309,14 @@ impl Bsdf {
     /// same value, cheaper when one ωo meets many ωi (resampling light candidates).
     #[inline(always)]
     pub fn eval_with_local_wo(&self, wo_local: Vec3, wi: Vec3) -> Vec3 {
-        if self.is_lambertian() {
-            // eval_local's first two tests and its Lambertian value, with wi's local z alone:
-            // the same value bit for bit (NaN included), without the frame's other two rows.
-            let wi_z = wi.dot(self.frame.z);
-            return if wo_local.z <= 0.0 || wi_z <= 0.0 {
-                Vec3::ZERO
-            } else {
-                self.diffuse
-            };
-        }
-        self.eval_local(wo_local, self.frame.to_local(wi))
+        let wi_local = if self.is_lambertian() {
+            // A Lambertian BRDF reads only the local z of ωi (`eval_local`): the frame's
+            // other two rows are not computed.
+            Vec3::new(0.0, 0.0, wi.dot(self.frame.z))
+        } else {
+            self.frame.to_local(wi)
+        };
+        self.eval_local(wo_local, wi_local)
     }
 
     /// Solid-angle density with which [`Bsdf::sample`] returns `wi` for `wo`.
