@@ -1,7 +1,9 @@
 //! The light tree (docs/restir.md §13): a bounding volume hierarchy over the lights whose nodes
 //! carry the total power, a box and a cone bounding the emitters' normals, so that a light can
 //! be chosen in proportion to a conservative estimate of what each subtree contributes at the
-//! receiver (the scheme of pbrt-v4's BVH light sampler and of Cycles' light tree).
+//! receiver (the scheme of pbrt-v4's BVH light sampler and of Cycles' light tree). It is built
+//! binary and sampled four-wide: each node of the sampled tree holds a binary node's children
+//! and grandchildren, whose importances are evaluated together in SIMD lanes (§13.3).
 //!
 //! Triangles, point and spot lights live in the tree; directional lights and the environment,
 //! which have no position, are chosen beside it with their share of the power (§13.4). Lights of zero power
@@ -10,6 +12,7 @@
 
 use glam::Vec3;
 use rayon::prelude::*;
+use wide::{f32x4, CmpEq, CmpGe, CmpGt, CmpLe};
 
 use crate::sampling::alias::SelectionU;
 use crate::scene::{PunctualKind, Scene};
@@ -32,11 +35,9 @@ const BUCKETS: usize = 12;
 /// node does not depend on the threads).
 const PARALLEL_BUILD: usize = 4096;
 
-/// Most levels below the root: the bit trail of a light is one `u64` (§13.3).
+/// Most levels of the binary tree below the root: collapsed to at most half as many, the trail
+/// of a light (two bits per level) is one `u64` (§13.3).
 const MAX_DEPTH: u32 = 64;
-
-/// Marks a light that has no leaf in the tree.
-const NO_LEAF: u32 = u32::MAX;
 
 /// The high bit of [`Node::child_or_light`]: the node is a leaf.
 const LEAF_BIT: u32 = 1 << 31;
@@ -120,6 +121,20 @@ pub(crate) struct NodeImportance {
 }
 
 impl NodeImportance {
+    /// An unused lane: no power, so no importance anywhere.
+    const NONE: NodeImportance = NodeImportance {
+        centre: Vec3::ZERO,
+        half: Vec3::ZERO,
+        r2: 1.0,
+        horizon_margin: 0.0,
+        phi: 0.0,
+        w: Vec3::Z,
+        cos_theta_o: -1.0,
+        sin_theta_o: 0.0,
+        cos_theta_e_slack: -1.0,
+        two_sided: false,
+    };
+
     fn new(b: &LightBounds) -> NodeImportance {
         let half = 0.5 * (b.max - b.min);
         NodeImportance {
@@ -256,8 +271,8 @@ fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
     (w, theta_o.cos())
 }
 
-/// One node, in depth-first order: a node's first child follows it, its second child is
-/// `child_or_light` nodes further on.
+/// One node of the binary tree the builder makes, in depth-first order: a node's first child
+/// follows it, its second child is `child_or_light` nodes further on.
 #[derive(Clone, Copy, Debug)]
 struct Node {
     /// The node's bounds, as its importance reads them.
@@ -273,19 +288,178 @@ impl Node {
     }
 }
 
+/// Most children of a node of the sampled tree (§13.3: the binary tree collapsed two levels
+/// at a time).
+const WIDTH: usize = 4;
+
+/// One node of the tree that sampling walks, in depth-first order: up to [`WIDTH`] children,
+/// the children and grandchildren of one binary node (a leaf child stays a child), whose
+/// importances are evaluated together, one SIMD lane each.
+#[derive(Clone, Copy, Debug)]
+struct WideNode {
+    /// The children's bounds, one lane each (unused lanes have no power).
+    lanes: Lanes,
+    /// Per used lane, [`LEAF_BIT`] | light, or the index of the child's own wide node.
+    child: [u32; WIDTH],
+    /// Lanes used: 2 to [`WIDTH`] (1 only for the root of a tree of one light).
+    used: u8,
+}
+
+/// [`NodeImportance`] of up to [`WIDTH`] nodes, field by field (structure of arrays).
+#[derive(Clone, Copy, Debug)]
+struct Lanes {
+    centre: [f32x4; 3],
+    half: [f32x4; 3],
+    r2: f32x4,
+    horizon_margin: f32x4,
+    phi: f32x4,
+    w: [f32x4; 3],
+    cos_theta_o: f32x4,
+    sin_theta_o: f32x4,
+    cos_theta_e_slack: f32x4,
+    /// All bits set in the lanes of two-sided nodes.
+    two_sided: f32x4,
+}
+
+impl Lanes {
+    /// The lanes of `nodes` (at most [`WIDTH`]); the rest have no power.
+    fn new(nodes: &[NodeImportance]) -> Lanes {
+        debug_assert!(!nodes.is_empty() && nodes.len() <= WIDTH);
+        let lane = |k: usize| nodes.get(k).copied().unwrap_or(NodeImportance::NONE);
+        let field =
+            |f: &dyn Fn(&NodeImportance) -> f32| f32x4::new([0, 1, 2, 3].map(|k| f(&lane(k))));
+        let vec3 = |f: &dyn Fn(&NodeImportance) -> Vec3| {
+            [0, 1, 2].map(|axis| field(&|n: &NodeImportance| f(n)[axis]))
+        };
+        Lanes {
+            centre: vec3(&|n| n.centre),
+            half: vec3(&|n| n.half),
+            r2: field(&|n| n.r2),
+            horizon_margin: field(&|n| n.horizon_margin),
+            phi: field(&|n| n.phi),
+            w: vec3(&|n| n.w),
+            cos_theta_o: field(&|n| n.cos_theta_o),
+            sin_theta_o: field(&|n| n.sin_theta_o),
+            cos_theta_e_slack: field(&|n| n.cos_theta_e_slack),
+            two_sided: f32x4::new([0, 1, 2, 3].map(|k| {
+                if lane(k).two_sided {
+                    f32::from_bits(u32::MAX)
+                } else {
+                    0.0
+                }
+            })),
+        }
+    }
+
+    /// [`NodeImportance::importance`] of every lane at once, without branches: the same
+    /// formula, with each early return a mask (§13.2).
+    #[inline(always)]
+    fn importance(&self, ctx: LightContext) -> [f32; WIDTH] {
+        let (zero, one) = (f32x4::splat(0.0), f32x4::splat(1.0));
+        let slack = f32x4::splat(COS_SLACK);
+        let p = [ctx.p.x, ctx.p.y, ctx.p.z].map(f32x4::splat);
+        let t = [0, 1, 2].map(|a| p[a] - self.centre[a]);
+        let d2_centre = t[0] * t[0] + t[1] * t[1] + t[2] * t[2];
+        let r2 = self.r2;
+        // Not on a point light, and at a finite distance.
+        let mut alive = d2_centre.is_finite() & !(d2_centre.cmp_eq(zero) & r2.cmp_eq(zero));
+        let positive = d2_centre.cmp_gt(zero);
+        let dist = d2_centre.sqrt();
+        let wi = [
+            positive.blend(t[0] / dist, zero),
+            positive.blend(t[1] / dist, zero),
+            positive.blend(t[2] / dist, one),
+        ];
+        // θ_b, the half-angle of the cone of directions from the receiver into the sphere.
+        let inside = d2_centre.cmp_le(r2);
+        let sin2 = r2 / d2_centre;
+        let cos_b = inside.blend(-one, (one - sin2).max(zero).sqrt());
+        let sin_b = inside.blend(zero, sin2.sqrt());
+        // θ'_e = max(0, θ_w − θ_o − θ_b).
+        let cos_w = self.w[0] * wi[0] + self.w[1] * wi[1] + self.w[2] * wi[2];
+        let cos_w = self.two_sided.blend(cos_w.abs(), cos_w);
+        let (cos_x, sin_x) =
+            cos_sin_of_difference4(cos_w, sin_of4(cos_w), self.cos_theta_o, self.sin_theta_o);
+        let (cos_p, _) = cos_sin_of_difference4(cos_x, sin_x, cos_b, sin_b);
+        alive &= cos_p.cmp_gt(self.cos_theta_e_slack);
+        let d2 = d2_centre.max(r2).max(f32x4::splat(MIN_DIST2));
+        let mut importance = self.phi * cos_p.max(slack) / d2;
+        if let Some(n) = ctx.n {
+            let n4 = [n.x, n.y, n.z].map(f32x4::splat);
+            let na = [n.x.abs(), n.y.abs(), n.z.abs()].map(f32x4::splat);
+            // The box below the receiver's horizon.
+            let support = n4[0] * -t[0]
+                + n4[1] * -t[1]
+                + n4[2] * -t[2]
+                + (na[0] * self.half[0] + na[1] * self.half[1] + na[2] * self.half[2]);
+            alive &= support.cmp_gt(self.horizon_margin);
+            // θ'_i = max(0, θ_i − θ_b).
+            let cos_i = -(n4[0] * wi[0] + n4[1] * wi[1] + n4[2] * wi[2]);
+            let (cos_ip, _) = cos_sin_of_difference4(cos_i, sin_of4(cos_i), cos_b, sin_b);
+            alive &= cos_ip.cmp_gt(-slack);
+            importance *= cos_ip.max(slack);
+        }
+        let importance = (alive & !importance.is_nan()).blend(importance, zero);
+        importance.min(f32x4::splat(f32::MAX)).to_array()
+    }
+}
+
+/// [`sin_of`] of four cosines.
+#[inline(always)]
+fn sin_of4(cos: f32x4) -> f32x4 {
+    (f32x4::splat(1.0) - cos * cos)
+        .max(f32x4::splat(0.0))
+        .sqrt()
+}
+
+/// [`cos_sin_of_difference`] of four pairs of angles.
+#[inline(always)]
+fn cos_sin_of_difference4(
+    cos_a: f32x4,
+    sin_a: f32x4,
+    cos_b: f32x4,
+    sin_b: f32x4,
+) -> (f32x4, f32x4) {
+    let none = cos_a.cmp_ge(cos_b);
+    (
+        none.blend(f32x4::splat(1.0), cos_a * cos_b + sin_a * sin_b),
+        none.blend(f32x4::splat(0.0), sin_a * cos_b - cos_a * sin_b),
+    )
+}
+
+impl WideNode {
+    /// The importances of the children at `ctx` (0 in unused lanes) and their sum, the
+    /// normaliser of the choice among them, accumulated from the last lane to the first.
+    #[inline]
+    fn importances(&self, ctx: LightContext) -> ([f64; WIDTH], f64) {
+        let imp = self.lanes.importance(ctx).map(|i| i as f64);
+        let total = imp.iter().rev().sum();
+        (imp, total)
+    }
+
+    /// The lane chosen with probability `imp[k] / Σ imp` (the sum positive): successive
+    /// choices "lane k or a later one" with probability `imp[k] / Σ_{j ≥ k} imp[j]`.
+    #[inline]
+    fn choose(imp: &[f64; WIDTH], choices: &mut Choices) -> usize {
+        let last = (0..WIDTH).rev().find(|&k| imp[k] > 0.0).unwrap_or(0);
+        let mut rest = [0.0f64; WIDTH];
+        let mut acc = 0.0;
+        for k in (0..WIDTH).rev() {
+            acc += imp[k];
+            rest[k] = acc;
+        }
+        (0..last)
+            .find(|&k| imp[k] > 0.0 && choices.first(imp[k] / rest[k]))
+            .unwrap_or(last)
+    }
+}
+
 /// A light as the builder sees it.
 #[derive(Clone, Copy, Debug)]
 struct BuildLight {
     bounds: LightBounds,
     centroid: Vec3,
     light: u32,
-}
-
-/// The two children's probabilities from their importances (0 when neither can contribute).
-#[inline]
-fn child_probabilities(left: f32, right: f32) -> Option<(f64, f64)> {
-    let sum = left as f64 + right as f64;
-    (sum > 0.0).then(|| (left as f64 / sum, right as f64 / sum))
 }
 
 /// Successive binary choices from the 64 index bits of a [`SelectionU`] and then its coin
@@ -335,11 +509,16 @@ impl Choices {
 #[derive(Clone, Debug)]
 pub struct TreeLightSampler {
     /// The tree, depth-first; empty when no light with position has power.
-    nodes: Vec<Node>,
-    /// Per light: its leaf's index in `nodes`, or [`NO_LEAF`].
-    leaf_of: Vec<u32>,
-    /// Per light: the choices from the root to its leaf, bit `k` set when level `k` took the
-    /// second child.
+    nodes: Vec<WideNode>,
+    /// The bounds of all the tree's lights (the root's importance decides whether the tree
+    /// can contribute at all).
+    root: Option<NodeImportance>,
+    /// Levels of the deepest leaf of the binary tree the builder made.
+    binary_depth: u32,
+    /// Per light: whether it has a leaf in the tree.
+    in_tree: Vec<bool>,
+    /// Per light: the choices from the root to its leaf, bits `2k..2k+2` the lane taken at
+    /// level `k`.
     trail: Vec<u64>,
     /// The distant lights (directional and the environment) with power, and their powers.
     directional: Vec<(u32, f32)>,
@@ -390,19 +569,32 @@ impl TreeLightSampler {
             ];
             build(&mut items, &mut nodes, 0, max_depth);
         }
-        let mut leaf_of = vec![NO_LEAF; lights.len()];
-        let mut trail = vec![0u64; lights.len()];
+        let root = nodes.first().map(|n| n.bounds);
+        let binary_depth = if nodes.is_empty() {
+            0
+        } else {
+            binary_depth(&nodes)
+        };
+        let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
         if !nodes.is_empty() {
-            record_trails(&nodes, &mut leaf_of, &mut trail);
+            collapse(&nodes, 0, &mut wide);
+        }
+        drop(nodes);
+        let mut in_tree = vec![false; lights.len()];
+        let mut trail = vec![0u64; lights.len()];
+        if !wide.is_empty() {
+            record_trails(&wide, &mut in_tree, &mut trail);
         }
 
-        let phi_tree = nodes.first().map_or(0.0, |n| n.bounds.phi as f64);
+        let phi_tree = root.map_or(0.0, |r| r.phi as f64);
         let phi_directional: f64 = directional.iter().map(|&(_, p)| p as f64).sum();
         let total = phi_tree + phi_directional;
         let uniform = (total == 0.0).then(|| UniformLightSampler::new(lights));
         TreeLightSampler {
-            nodes,
-            leaf_of,
+            nodes: wide,
+            root,
+            binary_depth,
+            in_tree,
             trail,
             directional,
             p_directional: if total > 0.0 {
@@ -414,34 +606,10 @@ impl TreeLightSampler {
         }
     }
 
-    /// Levels of the deepest leaf (0 for a single light).
+    /// Levels of the deepest leaf of the binary tree (0 for a single light); the sampled tree
+    /// has half as many, rounded up.
     pub fn depth(&self) -> u32 {
-        (0..self.leaf_of.len())
-            .filter(|&l| self.leaf_of[l] != NO_LEAF)
-            .map(|l| self.path_len(l as u32))
-            .max()
-            .unwrap_or(0)
-    }
-
-    /// Levels from the root to the leaf of `light` (in the tree).
-    fn path_len(&self, light: u32) -> u32 {
-        let (mut i, mut depth) = (0usize, 0u32);
-        let trail = self.trail[light as usize];
-        while self.nodes[i].leaf_light().is_none() {
-            i = self.child(i, (trail >> depth) & 1 == 1);
-            depth += 1;
-        }
-        depth
-    }
-
-    /// The first (`second` false) or second child of interior node `i`.
-    #[inline]
-    fn child(&self, i: usize, second: bool) -> usize {
-        if second {
-            i + self.nodes[i].child_or_light as usize
-        } else {
-            i + 1
-        }
+        self.binary_depth
     }
 
     /// The probability of choosing a directional light at `ctx` (§13.4): their power share,
@@ -450,8 +618,8 @@ impl TreeLightSampler {
         if self.directional.is_empty() {
             return 0.0;
         }
-        match self.nodes.first() {
-            Some(root) if root.bounds.importance(ctx) > 0.0 => self.p_directional,
+        match &self.root {
+            Some(root) if root.importance(ctx) > 0.0 => self.p_directional,
             _ => 1.0,
         }
     }
@@ -487,21 +655,18 @@ impl LightSampler for TreeLightSampler {
             let mut pmf = 1.0 - p_dir;
             let mut i = 0usize;
             loop {
-                if let Some(light) = self.nodes[i].leaf_light() {
-                    break (light, pmf);
+                let node = &self.nodes[i];
+                let (imp, total) = node.importances(ctx);
+                if total <= 0.0 {
+                    return None;
                 }
-                let (first, second) = (self.child(i, false), self.child(i, true));
-                let (p_first, p_second) = child_probabilities(
-                    self.nodes[first].bounds.importance(ctx),
-                    self.nodes[second].bounds.importance(ctx),
-                )?;
-                if choices.first(p_first) {
-                    pmf *= p_first;
-                    i = first;
-                } else {
-                    pmf *= p_second;
-                    i = second;
+                let k = WideNode::choose(&imp, &mut choices);
+                pmf *= imp[k] / total;
+                let child = node.child[k];
+                if child & LEAF_BIT != 0 {
+                    break (child & !LEAF_BIT, pmf);
                 }
+                i = child as usize;
             }
         };
         let pmf = pmf as f32;
@@ -512,11 +677,11 @@ impl LightSampler for TreeLightSampler {
         if let Some(uniform) = &self.uniform {
             return uniform.pmf(ctx, light);
         }
-        let Some(&leaf) = self.leaf_of.get(light as usize) else {
+        let Some(&in_tree) = self.in_tree.get(light as usize) else {
             return 0.0;
         };
         let p_dir = self.p_directional(ctx);
-        if leaf == NO_LEAF {
+        if !in_tree {
             let total: f64 = self.directional.iter().map(|&(_, p)| p as f64).sum();
             return self
                 .directional
@@ -524,28 +689,25 @@ impl LightSampler for TreeLightSampler {
                 .find(|&&(l, _)| l == light)
                 .map_or(0.0, |&(_, phi)| (p_dir * phi as f64 / total) as f32);
         }
-        let trail = self.trail[light as usize];
+        let mut trail = self.trail[light as usize];
         let mut pmf = 1.0 - p_dir;
-        let (mut i, mut depth) = (0usize, 0u32);
-        while self.nodes[i].leaf_light().is_none() {
-            let (first, second) = (self.child(i, false), self.child(i, true));
-            let Some((p_first, p_second)) = child_probabilities(
-                self.nodes[first].bounds.importance(ctx),
-                self.nodes[second].bounds.importance(ctx),
-            ) else {
+        let mut i = 0usize;
+        loop {
+            let node = &self.nodes[i];
+            let (imp, total) = node.importances(ctx);
+            if total <= 0.0 {
                 return 0.0;
-            };
-            if (trail >> depth) & 1 == 1 {
-                pmf *= p_second;
-                i = second;
-            } else {
-                pmf *= p_first;
-                i = first;
             }
-            depth += 1;
+            let k = (trail & 3) as usize;
+            trail >>= 2;
+            pmf *= imp[k] / total;
+            let child = node.child[k];
+            if child & LEAF_BIT != 0 {
+                debug_assert_eq!(child & !LEAF_BIT, light);
+                return pmf as f32;
+            }
+            i = child as usize;
         }
-        debug_assert_eq!(i as u32, leaf);
-        pmf as f32
     }
 }
 
@@ -724,20 +886,72 @@ fn split_point(items: &mut [BuildLight], depth: u32, max_depth: u32) -> usize {
     first
 }
 
-/// Fills each tree light's leaf index and bit trail by walking `nodes` from the root.
-fn record_trails(nodes: &[Node], leaf_of: &mut [u32], trail: &mut [u64]) {
+/// Levels of the deepest leaf of the binary tree `nodes`.
+fn binary_depth(nodes: &[Node]) -> u32 {
+    let (mut stack, mut deepest) = (vec![(0usize, 0u32)], 0);
+    while let Some((i, depth)) = stack.pop() {
+        if nodes[i].leaf_light().is_some() {
+            deepest = deepest.max(depth);
+        } else {
+            stack.push((i + 1, depth + 1));
+            stack.push((i + nodes[i].child_or_light as usize, depth + 1));
+        }
+    }
+    deepest
+}
+
+/// Appends to `wide` the wide node of binary node `b` and, depth-first, those below it;
+/// returns its index (§13.3). Its lanes are `b`'s children, each interior child replaced by
+/// its own two children; an interior lane therefore sits two binary levels below `b`, and a
+/// leaf `L` levels below the root is at most `⌈L / 2⌉` wide levels down.
+fn collapse(nodes: &[Node], b: usize, wide: &mut Vec<WideNode>) -> u32 {
+    let second = |i: usize| i + nodes[i].child_or_light as usize;
+    let (mut lanes, mut count) = ([b; WIDTH], 0);
+    if nodes[b].leaf_light().is_some() {
+        count = 1;
+    } else {
+        for c in [b + 1, second(b)] {
+            if nodes[c].leaf_light().is_some() {
+                lanes[count] = c;
+                count += 1;
+            } else {
+                lanes[count] = c + 1;
+                lanes[count + 1] = second(c);
+                count += 2;
+            }
+        }
+    }
+    let index = wide.len();
+    let bounds = lanes.map(|i| nodes[i].bounds);
+    wide.push(WideNode {
+        lanes: Lanes::new(&bounds[..count]),
+        child: [0; WIDTH],
+        used: count as u8,
+    });
+    for (k, &lane) in lanes[..count].iter().enumerate() {
+        let child = match nodes[lane].leaf_light() {
+            Some(light) => LEAF_BIT | light,
+            None => collapse(nodes, lane, wide),
+        };
+        wide[index].child[k] = child;
+    }
+    index as u32
+}
+
+/// Marks each tree light and fills its trail by walking the wide tree from the root.
+fn record_trails(nodes: &[WideNode], in_tree: &mut [bool], trail: &mut [u64]) {
     let mut stack = vec![(0usize, 0u64, 0u32)];
     while let Some((i, bits, depth)) = stack.pop() {
-        match nodes[i].leaf_light() {
-            Some(light) => {
-                leaf_of[light as usize] = i as u32;
-                trail[light as usize] = bits;
-            }
-            None => {
-                debug_assert!(depth < MAX_DEPTH);
-                stack.push((i + 1, bits, depth + 1));
-                let second = i + nodes[i].child_or_light as usize;
-                stack.push((second, bits | 1 << depth, depth + 1));
+        let node = &nodes[i];
+        debug_assert!(2 * depth < u64::BITS);
+        for (k, &child) in node.child[..node.used as usize].iter().enumerate() {
+            let bits = bits | (k as u64) << (2 * depth);
+            if child & LEAF_BIT != 0 {
+                let light = (child & !LEAF_BIT) as usize;
+                in_tree[light] = true;
+                trail[light] = bits;
+            } else {
+                stack.push((child as usize, bits, depth + 1));
             }
         }
     }

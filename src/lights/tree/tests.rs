@@ -3,6 +3,7 @@
 //! there, the depth stays within the bit trail, and the build does not depend on the threads.
 
 use glam::{Quat, Vec2, Vec3};
+use wide::f32x4;
 
 use super::*;
 use crate::lights::{li_triangle, luminance};
@@ -126,7 +127,7 @@ fn contexts(count: usize, seed: u64) -> Vec<LightContext> {
 /// Draws `draws` lights for `ctx`, checking that each sample's mass is `pmf(ctx, light)`;
 /// the count of each light.
 fn histogram(tree: &TreeLightSampler, ctx: LightContext, draws: u64, seed: u64) -> Vec<f64> {
-    let mut counts = vec![0.0f64; tree.leaf_of.len()];
+    let mut counts = vec![0.0f64; tree.trail.len()];
     let mut rng = Rng::new(seed, 0);
     for _ in 0..draws {
         if let Some(s) = tree.sample(ctx, SelectionU::from_rng(&mut rng)) {
@@ -170,27 +171,70 @@ fn chi2_sampled_lights_match_pmf_at_several_receivers() {
     }
 }
 
-/// The mass of the dead ends of the descent at `ctx`: interior nodes reached with positive
-/// mass whose two children both have importance 0 (the bounds prove that none of their lights
-/// contributes; [`TreeLightSampler::sample`] returns `None` there).
+/// The mass of the dead ends of the descent at `ctx`: nodes reached with positive mass whose
+/// children all have importance 0 (the bounds prove that none of their lights contributes;
+/// [`TreeLightSampler::sample`] returns `None` there).
 fn dead_end_mass(tree: &TreeLightSampler, ctx: LightContext) -> f64 {
     fn walk(tree: &TreeLightSampler, ctx: LightContext, i: usize, mass: f64) -> f64 {
-        if tree.nodes[i].leaf_light().is_some() {
-            return 0.0;
+        let node = &tree.nodes[i];
+        let (imp, total) = node.importances(ctx);
+        if total <= 0.0 {
+            return mass;
         }
-        let (a, b) = (tree.child(i, false), tree.child(i, true));
-        match child_probabilities(
-            tree.nodes[a].bounds.importance(ctx),
-            tree.nodes[b].bounds.importance(ctx),
-        ) {
-            None => mass,
-            Some((pa, pb)) => walk(tree, ctx, a, mass * pa) + walk(tree, ctx, b, mass * pb),
-        }
+        (0..node.used as usize)
+            .filter(|&k| node.child[k] & LEAF_BIT == 0 && imp[k] > 0.0)
+            .map(|k| walk(tree, ctx, node.child[k] as usize, mass * imp[k] / total))
+            .sum()
     }
     if tree.nodes.is_empty() {
         return 0.0;
     }
     walk(tree, ctx, 0, 1.0 - tree.p_directional(ctx))
+}
+
+/// The four-lane importance of every node of the tree of the mixed scene is the scalar one
+/// (§13.2) to within rounding, and 0 exactly where the scalar one is, at 300 receivers.
+#[test]
+fn lanes_give_the_scalar_importance() {
+    let scene = mixed_scene(9);
+    let lights = LightSet::new(&scene);
+    let tree = TreeLightSampler::new(&scene, &lights);
+    let mut checked = 0;
+    for ctx in contexts(300, 10) {
+        for node in &tree.nodes {
+            let got = node.lanes.importance(ctx);
+            for (k, &got) in got.iter().enumerate() {
+                let lane = |v: f32x4| v.to_array()[k];
+                let bounds = NodeImportance {
+                    centre: Vec3::from_array(node.lanes.centre.map(lane)),
+                    half: Vec3::from_array(node.lanes.half.map(lane)),
+                    r2: lane(node.lanes.r2),
+                    horizon_margin: lane(node.lanes.horizon_margin),
+                    phi: lane(node.lanes.phi),
+                    w: Vec3::from_array(node.lanes.w.map(lane)),
+                    cos_theta_o: lane(node.lanes.cos_theta_o),
+                    sin_theta_o: lane(node.lanes.sin_theta_o),
+                    cos_theta_e_slack: lane(node.lanes.cos_theta_e_slack),
+                    two_sided: lane(node.lanes.two_sided).to_bits() != 0,
+                };
+                let want = bounds.importance(ctx);
+                assert_eq!(
+                    got == 0.0,
+                    want == 0.0,
+                    "{ctx:?}, lane {k}: {got} vs {want}"
+                );
+                assert!(
+                    (got - want).abs() <= 1e-5 * want,
+                    "{ctx:?}, lane {k}: {got} vs {want}"
+                );
+                if k >= node.used as usize {
+                    assert_eq!(got, 0.0, "unused lane {k}");
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 10_000, "{checked} lanes");
 }
 
 /// At 200 receivers: Σ pmf + the dead ends' mass = 1 (the scene has directional lights, so
