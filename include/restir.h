@@ -89,9 +89,8 @@ typedef enum restir_light_sampler {
   // A light BVH choosing lights by their importance at the shading point (ReSTIR DI then
   // draws its light candidates without light tiles).
   RESTIR_LIGHT_SAMPLER_TREE = 2,
-  // Each part's own default, as the command line without `--light-sampler`: the tree for
-  // next-event estimation on paths (the path tracer, ReSTIR GI's paths), power for ReSTIR
-  // DI's light candidates (drawn through light tiles).
+  // Each part's own default, as the command line without `--light-sampler`: today the tree
+  // for every part (next-event estimation on paths, ReSTIR DI's light candidates).
   RESTIR_LIGHT_SAMPLER_DEFAULT = 3,
 } restir_light_sampler;
 
@@ -167,7 +166,7 @@ typedef struct restir_scene restir_scene;
 typedef struct restir_di_settings {
   // `sizeof(restir_di_settings)`, set by `restir_di_settings_init`.
   uint32_t struct_size;
-  // Initial light candidates per pixel, at least 1. Default 32.
+  // Initial light candidates per pixel, at least 1. Default 2.
   uint32_t candidates;
   // BSDF samples per pixel, MIS-combined with the light candidates as initial candidates or
   // at shading, as `bsdf_strategy` says. Default 1.
@@ -191,9 +190,9 @@ typedef struct restir_di_settings {
   uint32_t bias_correction;
   // Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`). Default 0.
   uint32_t visibility_cache;
-  // Draw light candidates from tiles of light points presampled each iteration. Must be 0
-  // with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
-  // the library turns them off itself, as the command line does). Default 1.
+  // Draw light candidates from tiles of light points presampled each iteration. 1 needs
+  // RESTIR_LIGHT_SAMPLER_POWER or RESTIR_LIGHT_SAMPLER_UNIFORM: tiles cannot draw from the
+  // tree, the default. Default 0.
   uint32_t light_tiles;
   // A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_AUTO. (Appended in
   // version 2: a caller whose `struct_size` ends before it gets the default, AUTO, where the

@@ -86,8 +86,7 @@ struct RenderArgs {
     #[arg(long)]
     max_depth: Option<u32>,
     /// How lights are chosen for next-event estimation and ReSTIR DI's light candidates:
-    /// uniform, power, or tree (a light BVH choosing by importance at the shading point); when
-    /// not given, each part's default.
+    /// uniform, power, or tree (a light BVH choosing by importance at the shading point).
     #[arg(long)]
     light_sampler: Option<LightSamplerKind>,
     /// Where the pixels' uniform numbers come from: sobol (Owen-scrambled Sobol' points) or
@@ -204,7 +203,7 @@ settings_args! { DiArgs for RestirDiSettings {
     /// ReSTIR DI: reuse shadow-ray results of unchanged samples (biased; see the README).
     visibility_cache => visibility_cache: bool,
     /// ReSTIR DI: draw light candidates from tiles of light points presampled each iteration
-    /// (true/false; off by default with --light-sampler tree, which tiles cannot draw from).
+    /// (true/false; with --light-sampler power or uniform: tiles cannot draw from the tree).
     light_tiles => light_tiles: bool,
 }}
 
@@ -266,14 +265,7 @@ fn path_defaults() -> Vec<(&'static str, String)> {
     let d = PathSettings::default();
     vec![
         ("max_depth", d.max_depth.to_string()),
-        (
-            "light_sampler",
-            format!(
-                "{} for next-event estimation on paths, {} for ReSTIR DI's light candidates",
-                d.light_sampler,
-                RestirDiSettings::default().light_sampler
-            ),
-        ),
+        ("light_sampler", d.light_sampler.to_string()),
     ]
 }
 

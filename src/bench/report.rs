@@ -447,7 +447,7 @@ impl BenchReport {
     }
 }
 
-/// The initial candidates of `r` in words, e.g. `32 light candidates` or `32 light and 1 BSDF
+/// The initial candidates of `r` in words, e.g. `2 light candidates` or `2 light and 1 BSDF
 /// candidates (4 BSDF at glossy hits), BSDF combined at shading` (the shading strategy).
 pub fn describe_candidates(r: &RestirDiSettings) -> String {
     let base = match r.bsdf_candidates {
@@ -470,8 +470,8 @@ pub fn describe_candidates(r: &RestirDiSettings) -> String {
 }
 
 /// The ReSTIR DI settings of `r` that shape the benchmark rows, in words: candidates, visibility
-/// reuse, temporal reuse and its M cap, spatial reuse, the visibility cache, and the light
-/// sampler when it is not the default power sampler.
+/// reuse, temporal reuse and its M cap, spatial reuse, the visibility cache, and where light
+/// candidates come from.
 pub fn describe_restir(r: &RestirDiSettings) -> String {
     let on_off = |b: bool| if b { "on" } else { "off" };
     let mut parts = vec![
@@ -495,12 +495,17 @@ pub fn describe_restir(r: &RestirDiSettings) -> String {
     if r.visibility_cache {
         parts.push("visibility cache on".to_string());
     }
-    if !r.light_tiles {
-        parts.push("light candidates drawn directly (no presampled light tiles)".to_string());
-    }
-    if r.light_sampler != RestirDiSettings::default().light_sampler {
-        parts.push(format!("{} light sampler", r.light_sampler));
-    }
+    parts.push(if r.light_tiles {
+        format!(
+            "light candidates from presampled light tiles ({} selection)",
+            r.light_sampler
+        )
+    } else {
+        format!(
+            "light candidates from the {} light sampler",
+            r.light_sampler
+        )
+    });
     parts.join(", ")
 }
 
@@ -688,11 +693,11 @@ mod tests {
     fn header_states_the_restir_settings() {
         let md = fake_report().to_markdown();
         for needle in [
-            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading)",
-            "the ReSTIR rows (except \"defaults\") use: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, visibility reuse off, \
-             temporal reuse off, 1 spatial pass of 5 neighbours in 8 px.",
-            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 32 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, \
-             visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px.",
+            "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (2 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading)",
+            "the ReSTIR rows (except \"defaults\") use: 2 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, visibility reuse off, \
+             temporal reuse off, 1 spatial pass of 5 neighbours in 8 px, light candidates from the tree light sampler.",
+            "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 2 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, \
+             visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px, light candidates from the tree light sampler.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
         }
@@ -703,7 +708,7 @@ mod tests {
         };
         let md = report.to_markdown();
         assert!(
-            md.contains("the ReSTIR rows use the default settings: 32 light and 1 BSDF candidates (4 BSDF at glossy hits)")
+            md.contains("the ReSTIR rows use the default settings: 2 light and 1 BSDF candidates (4 BSDF at glossy hits)")
                 && !md.contains("uses the library defaults"),
             "expected the defaults stated once in:\n{md}"
         );
@@ -722,14 +727,25 @@ mod tests {
         assert_eq!(
             describe_restir(&other),
             "8 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, visibility reuse off, temporal reuse on with M cap 5, \
-             2 spatial passes of 3 neighbours in 5 px, visibility cache on, uniform light sampler"
+             2 spatial passes of 3 neighbours in 5 px, visibility cache on, light candidates from the uniform light sampler"
+        );
+        let tiles = RestirDiSettings::default().with_light_sampler(LightSamplerKind::Power);
+        let tiles = RestirDiSettings {
+            light_tiles: true,
+            ..tiles
+        };
+        assert!(
+            describe_restir(&tiles)
+                .ends_with("light candidates from presampled light tiles (power selection)"),
+            "{}",
+            describe_restir(&tiles)
         );
         let none = RestirDiSettings {
             spatial_passes: 0,
             ..RestirDiSettings::default()
         };
         assert!(
-            describe_restir(&none).ends_with("spatial reuse off"),
+            describe_restir(&none).contains("spatial reuse off, "),
             "{}",
             describe_restir(&none)
         );

@@ -62,9 +62,8 @@ pub enum restir_light_sampler {
     /// A light BVH choosing lights by their importance at the shading point (ReSTIR DI then
     /// draws its light candidates without light tiles).
     RESTIR_LIGHT_SAMPLER_TREE = 2,
-    /// Each part's own default, as the command line without `--light-sampler`: the tree for
-    /// next-event estimation on paths (the path tracer, ReSTIR GI's paths), power for ReSTIR
-    /// DI's light candidates (drawn through light tiles).
+    /// Each part's own default, as the command line without `--light-sampler`: today the tree
+    /// for every part (next-event estimation on paths, ReSTIR DI's light candidates).
     RESTIR_LIGHT_SAMPLER_DEFAULT = 3,
 }
 

@@ -47,7 +47,7 @@ pub enum restir_bsdf_strategy {
 pub struct restir_di_settings {
     /// `sizeof(restir_di_settings)`, set by `restir_di_settings_init`.
     pub struct_size: u32,
-    /// Initial light candidates per pixel, at least 1. Default 32.
+    /// Initial light candidates per pixel, at least 1. Default 2.
     pub candidates: u32,
     /// BSDF samples per pixel, MIS-combined with the light candidates as initial candidates or
     /// at shading, as `bsdf_strategy` says. Default 1.
@@ -71,9 +71,9 @@ pub struct restir_di_settings {
     pub bias_correction: u32,
     /// Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`). Default 0.
     pub visibility_cache: u32,
-    /// Draw light candidates from tiles of light points presampled each iteration. Must be 0
-    /// with RESTIR_LIGHT_SAMPLER_TREE, which tiles cannot draw from (when `restir_di` is NULL
-    /// the library turns them off itself, as the command line does). Default 1.
+    /// Draw light candidates from tiles of light points presampled each iteration. 1 needs
+    /// RESTIR_LIGHT_SAMPLER_POWER or RESTIR_LIGHT_SAMPLER_UNIFORM: tiles cannot draw from the
+    /// tree, the default. Default 0.
     pub light_tiles: u32,
     /// A `restir_bsdf_strategy` value. Default RESTIR_BSDF_STRATEGY_AUTO. (Appended in
     /// version 2: a caller whose `struct_size` ends before it gets the default, AUTO, where the

@@ -917,11 +917,6 @@ fn default_settings_are_the_library_defaults() {
         default_settings().light_sampler,
         restir_light_sampler::RESTIR_LIGHT_SAMPLER_DEFAULT as u32
     );
-    assert_ne!(
-        PathSettings::default().light_sampler,
-        RestirDiSettings::default().light_sampler,
-        "the check of RESTIR_LIGHT_SAMPLER_DEFAULT above needs defaults that differ"
-    );
     // The header documents the same defaults.
     let header = include_str!("../../include/restir.h");
     let d = PathSettings::default();

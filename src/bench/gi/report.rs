@@ -500,7 +500,7 @@ mod tests {
             "camera \"cam\"",
             "4x4, max depth 5, 3 s per method",
             "paths of up to 5 bounces",
-            "bounces. The \"restir\" row uses: DI: 32 light and 1 BSDF candidates (4 BSDF at glossy hits)",
+            "bounces. The \"restir\" row uses: DI: 2 light and 1 BSDF candidates (4 BSDF at glossy hits)",
             "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, talbot bias correction.",
             "\"restir, defaults\" uses the library defaults: DI:",
             gi_defaults_end.as_str(),

@@ -302,7 +302,7 @@ fn every_restir_option_reaches_the_settings() {
             },
             |s| s.visibility_cache,
         ),
-        ("light_tiles", |o| o.light_tiles = 0, |s| !s.light_tiles),
+        ("light_tiles", |o| o.light_tiles = 1, |s| s.light_tiles),
         (
             "bsdf_strategy",
             |o| o.bsdf_strategy = restir_bsdf_strategy::RESTIR_BSDF_STRATEGY_RESAMPLED as u32,
@@ -490,7 +490,10 @@ fn invalid_restir_options_are_rejected_with_their_reason() {
         ),
         (
             "light tiles with the tree",
-            |s, _, _| s.light_sampler = restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE as u32,
+            |s, d, _| {
+                s.light_sampler = restir_light_sampler::RESTIR_LIGHT_SAMPLER_TREE as u32;
+                d.light_tiles = 1
+            },
             true,
             invalid,
             "set light_tiles to 0",
@@ -1127,15 +1130,17 @@ fn the_readme_states_the_c_settings_defaults() {
         ("`seed`", d.seed.to_string()),
         ("`threads`", d.threads.to_string()),
         ("`max_depth`", path.max_depth.to_string()),
-        (
-            "`light_sampler`",
+        ("`light_sampler`", {
+            let di = crate::integrators::RestirDiSettings::default().light_sampler;
+            assert_eq!(
+                path.light_sampler, di,
+                "the README states one default for all"
+            );
             format!(
-                "default: {} for next-event estimation on paths, {} for ReSTIR DI's light \
-                 candidates",
-                path.light_sampler,
-                crate::integrators::RestirDiSettings::default().light_sampler
-            ),
-        ),
+                "default: {di} for every part (next-event estimation on paths, ReSTIR DI's \
+                     light candidates)"
+            )
+        }),
         ("`sampler`", SamplerKind::default().name().to_string()),
         ("`env`, `background`", "NULL, NULL".to_string()),
         ("`env_strength`", env.strength.to_string()),

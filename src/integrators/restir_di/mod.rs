@@ -9,8 +9,9 @@
 //!    domain;
 //! 2. `light_tiles` and `candidates`: `candidates` light samples (and, where `bsdf_strategy`
 //!    resamples them, `bsdf_candidates`) per pixel, RIS with the unshadowed target
-//!    p̂ = luminance(f_s · L_e · G); light candidates come from presampled tiles of light points
-//!    (`light_tiles`) unless `light_tiles` is off;
+//!    p̂ = luminance(f_s · L_e · G); light candidates are drawn by the light sampler at the
+//!    domain (by default the light tree), or from presampled tiles of light points
+//!    (`light_tiles`, for samplers that do not need the receiver);
 //! 3. `visibility`: at the domains whose targets include visibility, `W = 0` for an occluded
 //!    selected sample;
 //! 4. [`temporal`](crate::integrators::reuse::temporal): the previous iteration's final

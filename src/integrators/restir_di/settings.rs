@@ -132,8 +132,15 @@ pub struct RestirDiSettings {
 impl Default for RestirDiSettings {
     fn default() -> Self {
         RestirDiSettings {
-            // Bitterli et al. 2020's M = 32 light candidates.
-            candidates: 32,
+            // Two candidates from the light tree, which already chooses by importance at the
+            // shading point (Bitterli et al. 2020's M = 32 is for power or uniform proposals).
+            // Equal time, restir-di, pairwise, seeds 1/2, relMSE against long references (the
+            // benchmark plaza 160x90, 3 s; the default scene 320x180, 8 s): 32 power candidates
+            // from light tiles 1.09e-2 / 1.13e-2 (1k lights), 1.76e-2 / 1.76e-2 (32k), 3.32e-3 /
+            // 3.17e-3 (default scene); 2 tree candidates 5.55e-3 / 5.58e-3, 9.95e-3 / 9.65e-3,
+            // 2.70e-3 / 2.98e-3; 4: 5.58e-3 / 5.92e-3, 9.85e-3 / 8.79e-3, 3.28e-3 / 3.22e-3; 8:
+            // 6.32e-3 / 6.91e-3, 1.14e-2 / 1.17e-2. The glossy scene: equal within noise.
+            candidates: 2,
             // One BSDF candidate, MIS-combined with the light candidates, as production
             // renderers pair light with BSDF sampling: without it a dim emitter among bright
             // ones is almost never proposed (the test `a_dim_softbox_among_bright_lamps_is_found`).
@@ -158,10 +165,12 @@ impl Default for RestirDiSettings {
             // reuse of what BSDF samples find matters; elsewhere the shadow rays it costs in
             // reuse (visibility enters every target) do not.
             bsdf_strategy: BsdfStrategy::Auto,
-            light_sampler: LightSamplerKind::Power,
-            // A candidate pass whose cost does not grow with the light count (measured in the
-            // benchmark: 70.6 ms against 279.5 ms at a million lights).
-            light_tiles: true,
+            // The light tree, as on paths (see `candidates`).
+            light_sampler: LightSamplerKind::Tree,
+            // Tiles cannot draw from the tree (it needs the receiver). With power selection
+            // they make the candidate pass's cost independent of the light count (measured
+            // in the benchmark: 70.6 ms against 279.5 ms at a million lights, 32 candidates).
+            light_tiles: false,
             // At a fixed camera it costs more shadow rays (one here and the ray-traced MIS
             // weights it makes necessary) than it saves in variance (measured in the benchmark).
             visibility_reuse: false,

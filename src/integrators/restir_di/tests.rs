@@ -134,6 +134,16 @@ fn compare_within(
     compare_runs(r, &runs, checked, max_rel_se)
 }
 
+/// The paper's candidates: 32 power-proportional light candidates from presampled light tiles
+/// (the base of most configurations below, whose subject is the reuse).
+fn power_tiles() -> RestirDiSettings {
+    RestirDiSettings {
+        candidates: 32,
+        light_tiles: true,
+        ..RestirDiSettings::default().with_light_sampler(crate::lights::LightSamplerKind::Power)
+    }
+}
+
 /// The unbiased configurations of [`check_scene`], with the iterations each runs.
 fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
     let mut out = Vec::new();
@@ -150,7 +160,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
                     // The paper's temporal and spatial settings.
                     temporal: true,
                     radius: 30.0,
-                    ..RestirDiSettings::default()
+                    ..power_tiles()
                 },
                 ITERATIONS,
             ));
@@ -163,7 +173,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             light_tiles: false,
             visibility_reuse: true,
             temporal: true,
-            ..RestirDiSettings::default()
+            ..power_tiles()
         },
         ITERATIONS,
     ));
@@ -179,7 +189,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
                 radius: 3.0,
                 spatial_samples: 8,
                 spatial_passes: 3,
-                ..RestirDiSettings::default()
+                ..power_tiles()
             },
             2 * ITERATIONS,
         ));
@@ -202,7 +212,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
                 bsdf_strategy: strategy,
                 radius: 3.0,
                 temporal,
-                ..RestirDiSettings::default()
+                ..power_tiles()
             },
             2 * ITERATIONS,
         ));
@@ -215,7 +225,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             glossy_bsdf_candidates: 3,
             bsdf_strategy: BsdfStrategy::Resampled,
             radius: 3.0,
-            ..RestirDiSettings::default()
+            ..power_tiles()
         },
         2 * ITERATIONS,
     ));
@@ -227,18 +237,19 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             // Without temporal reuse, whose correlated iterations leave uniform candidates too
             // noisy on the glossy scene for the required precision.
             temporal: false,
-            ..RestirDiSettings::default()
+            ..power_tiles()
         },
         2 * ITERATIONS,
     ));
-    // Light candidates from the light tree, at the domain's point and normal (no tiles).
+    // The defaults: light candidates from the light tree at the domain's point and normal (no
+    // tiles), and BSDF candidates.
     out.push((
-        "pairwise, tree light sampler, radius 3".to_string(),
+        "defaults (2 tree light candidates), radius 3".to_string(),
         RestirDiSettings {
             radius: 3.0,
-            ..RestirDiSettings::default().with_light_sampler(crate::lights::LightSamplerKind::Tree)
+            ..RestirDiSettings::default()
         },
-        2 * ITERATIONS,
+        4 * ITERATIONS,
     ));
     // The benchmark's configuration for stills: spatial reuse only.
     out.push((
@@ -249,7 +260,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             bsdf_candidates: 0,
             glossy_bsdf_candidates: 0,
             radius: 3.0,
-            ..RestirDiSettings::default()
+            ..power_tiles()
         },
         ITERATIONS,
     ));
@@ -499,7 +510,12 @@ fn converges_to_the_path_tracer_with_a_textured_emitter() {
         m.emissive *= 0.99;
     }
     let wrong = reference_by_area(dimmer, 4 * REF_SPP);
-    let runs = restir_runs(&r, &RestirDiSettings::default(), ITERATIONS, MisFault::None);
+    let runs = restir_runs(
+        &r,
+        &RestirDiSettings::default(),
+        4 * ITERATIONS,
+        MisFault::None,
+    );
     let (worst, rel, failures) = compare_runs(&wrong, &runs, true, MAX_REL_SE);
     println!(
         "defaults against an emitter 1% dimmer: relative error {:+.3}%, worst |z| {worst:.2}",
@@ -657,8 +673,9 @@ fn converges_with_thousands_of_lights() {
 fn a_dim_softbox_among_bright_lamps_is_found() {
     // 20 000 lamps hold 99.99% of the power and light nothing the camera sees; the floor is lit
     // by one large dim softbox. Power-proportional light candidates almost never draw it, so
-    // light candidates alone leave most pixels black and a few very bright; one BSDF candidate
-    // per pixel (MIS-combined) finds it, as the path tracer's BSDF sampling does.
+    // they alone leave most pixels black and a few very bright; one BSDF candidate per pixel
+    // (MIS-combined) finds it, as the path tracer's BSDF sampling does, whatever the light
+    // candidates' source.
     let r = reference(generate::softbox_among_lamps(20_000), REF_SPP);
     let rs = RestirDiSettings::default();
     assert!(
@@ -673,11 +690,15 @@ fn a_dim_softbox_among_bright_lamps_is_found() {
         100.0 * rel
     );
     assert!(f.is_empty(), "softbox / defaults:\n{}", f.join("\n"));
-    // The negative control: without BSDF candidates the estimate is far off (or too noisy).
+    // The negative control: power-proportional light candidates without BSDF candidates are
+    // far off (or too noisy). (The light tree, the default candidate source, weighs the
+    // softbox by its importance at the floor and finds it without BSDF candidates too.)
     let light_only = RestirDiSettings {
         bsdf_candidates: 0,
         glossy_bsdf_candidates: 0,
-        ..RestirDiSettings::default()
+        candidates: 32,
+        light_tiles: true,
+        ..RestirDiSettings::default().with_light_sampler(crate::lights::LightSamplerKind::Power)
     };
     let runs = restir_runs(&r, &light_only, 4 * ITERATIONS, MisFault::None);
     let frame = regions(&r.mask).swap_remove(0).1;
@@ -832,7 +853,23 @@ fn light_tiles_need_a_context_free_light_sampler() {
         .to_string();
     assert!(err.contains("light tiles") && err.contains("tree"), "{err}");
     let power = RestirDiSettings::default().with_light_sampler(LightSamplerKind::Power);
-    assert_eq!(power, RestirDiSettings::default());
+    assert_eq!(power.light_tiles, RestirDiSettings::default().light_tiles);
+    assert!(power.validate().is_ok());
+    let power_tiles = RestirDiSettings {
+        light_tiles: true,
+        ..power
+    };
+    assert_eq!(
+        power_tiles
+            .clone()
+            .with_light_sampler(LightSamplerKind::Power),
+        power_tiles
+    );
+    assert!(
+        !power_tiles
+            .with_light_sampler(LightSamplerKind::Tree)
+            .light_tiles
+    );
 }
 
 #[test]
