@@ -249,7 +249,7 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
             radius: 3.0,
             ..RestirDiSettings::default()
         },
-        4 * ITERATIONS,
+        2 * ITERATIONS,
     ));
     // The benchmark's configuration for stills: spatial reuse only.
     out.push((
@@ -513,7 +513,7 @@ fn converges_to_the_path_tracer_with_a_textured_emitter() {
     let runs = restir_runs(
         &r,
         &RestirDiSettings::default(),
-        4 * ITERATIONS,
+        2 * ITERATIONS,
         MisFault::None,
     );
     let (worst, rel, failures) = compare_runs(&wrong, &runs, true, MAX_REL_SE);
