@@ -428,26 +428,26 @@ fn cos_sin_of_difference4(
 }
 
 impl WideNode {
-    /// The importances of the children at `ctx` (0 in unused lanes) and their sum, the
-    /// normaliser of the choice among them, accumulated from the last lane to the first.
+    /// The importances of the children at `ctx` (0 in unused lanes) and their suffix sums
+    /// `Σ_{j ≥ k} imp[j]`, accumulated from the last lane to the first; `rest[0]`, their total,
+    /// is the normaliser of the choice among them.
     #[inline]
-    fn importances(&self, ctx: LightContext) -> ([f64; WIDTH], f64) {
+    fn importances(&self, ctx: LightContext) -> ([f64; WIDTH], [f64; WIDTH]) {
         let imp = self.lanes.importance(ctx).map(|i| i as f64);
-        let total = imp.iter().rev().sum();
-        (imp, total)
-    }
-
-    /// The lane chosen with probability `imp[k] / Σ imp` (the sum positive): successive
-    /// choices "lane k or a later one" with probability `imp[k] / Σ_{j ≥ k} imp[j]`.
-    #[inline]
-    fn choose(imp: &[f64; WIDTH], choices: &mut Choices) -> usize {
-        let last = (0..WIDTH).rev().find(|&k| imp[k] > 0.0).unwrap_or(0);
         let mut rest = [0.0f64; WIDTH];
         let mut acc = 0.0;
         for k in (0..WIDTH).rev() {
             acc += imp[k];
             rest[k] = acc;
         }
+        (imp, rest)
+    }
+
+    /// The lane chosen with probability `imp[k] / rest[0]` (positive): successive choices
+    /// "lane k or a later one" with probability `imp[k] / rest[k]`.
+    #[inline]
+    fn choose(imp: &[f64; WIDTH], rest: &[f64; WIDTH], choices: &mut Choices) -> usize {
+        let last = (0..WIDTH).rev().find(|&k| imp[k] > 0.0).unwrap_or(0);
         (0..last)
             .find(|&k| imp[k] > 0.0 && choices.first(imp[k] / rest[k]))
             .unwrap_or(last)
@@ -656,11 +656,12 @@ impl LightSampler for TreeLightSampler {
             let mut i = 0usize;
             loop {
                 let node = &self.nodes[i];
-                let (imp, total) = node.importances(ctx);
+                let (imp, rest) = node.importances(ctx);
+                let total = rest[0];
                 if total <= 0.0 {
                     return None;
                 }
-                let k = WideNode::choose(&imp, &mut choices);
+                let k = WideNode::choose(&imp, &rest, &mut choices);
                 pmf *= imp[k] / total;
                 let child = node.child[k];
                 if child & LEAF_BIT != 0 {
@@ -694,7 +695,8 @@ impl LightSampler for TreeLightSampler {
         let mut i = 0usize;
         loop {
             let node = &self.nodes[i];
-            let (imp, total) = node.importances(ctx);
+            let (imp, rest) = node.importances(ctx);
+            let total = rest[0];
             if total <= 0.0 {
                 return 0.0;
             }

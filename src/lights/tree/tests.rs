@@ -177,7 +177,8 @@ fn chi2_sampled_lights_match_pmf_at_several_receivers() {
 fn dead_end_mass(tree: &TreeLightSampler, ctx: LightContext) -> f64 {
     fn walk(tree: &TreeLightSampler, ctx: LightContext, i: usize, mass: f64) -> f64 {
         let node = &tree.nodes[i];
-        let (imp, total) = node.importances(ctx);
+        let (imp, rest) = node.importances(ctx);
+        let total = rest[0];
         if total <= 0.0 {
             return mass;
         }
