@@ -135,7 +135,8 @@ def main():
 
     # Each launch costs a fixed overhead (tracing the kernel, ~0.1 s here) besides its samples,
     # so the budget is met as a Mitsuba user would: one launch of N samples, N from the rate of
-    # two calibration launches (16 and 64 spp, not counted; cached per scene and size).
+    # two calibration launches (16 and 64 spp, after one untimed launch of each size; none
+    # counted; cached per scene and size).
     if fixed_spp is None:
         name = "mitsuba_rate_%s_%dx%d.txt" % (os.path.basename(path), width, height)
         key = os.path.join(os.path.dirname(os.path.abspath(out)), name)
@@ -143,6 +144,7 @@ def main():
             overhead, per_spp = map(float, open(key).read().split())
         else:
             launch(16, 10**6)
+            launch(64, 10**6 + 3)  # each size compiles its kernel once
             t = time.perf_counter()
             launch(16, 10**6 + 1)
             t16 = time.perf_counter() - t
@@ -156,7 +158,7 @@ def main():
     else:
         n = fixed_spp
     # Warm-up at the same size (a new size may compile a kernel of its own), not counted.
-    launch(n, 10**6 + 3)
+    launch(n, 10**6 + 4)
     t0 = time.perf_counter()
     acc = launch(n, 0)
     spp = n
