@@ -42,15 +42,23 @@ def rel_mse(t, r):
 
 
 def spp_and_seconds(base):
-    log = open(base + ".log").read()
-    m = re.search(r"(?:mitsuba|cycles) spp (-?\d+)", log)
-    if m and base.startswith("cy_"):
-        minutes, seconds = OpenEXR.File(base + ".exr").header()["cycles.ViewLayer.render_time"].split(":")
-        return int(m[1]), 60 * float(minutes) + float(seconds)
-    if m:
-        return int(m[1]), float(re.search(r"seconds ([\d.]+)", log)[1])
-    m = re.search(r"(\d+) spp in ([\d.]+) s", log)
-    return int(m[1]), float(m[2])
+    """The samples per pixel and seconds of one render, from its log (and Cycles' EXR)."""
+    log = open(base + ".log", errors="replace").read()
+    peer = re.search(r"(mitsuba|cycles) spp (-?\d+) seconds ([\d.]+)", log)
+    if peer and peer[1] == "cycles":
+        # Cycles' render time without its scene synchronisation, "[H:]MM:SS.ss".
+        value = OpenEXR.File(base + ".exr").header()["cycles.ViewLayer.render_time"]
+        value = value.decode() if isinstance(value, bytes) else value
+        seconds = 0.0
+        for part in value.split(":"):
+            seconds = 60 * seconds + float(part)
+        return int(peer[2]), seconds
+    if peer:
+        return int(peer[2]), float(peer[3])
+    ours = re.search(r"(\d+) spp in ([\d.]+) s", log)
+    if not ours:
+        raise SystemExit(base + ".log: no samples-and-seconds line (did the render fail?)")
+    return int(ours[1]), float(ours[2])
 
 
 def main():
@@ -64,7 +72,7 @@ def main():
     for light in lights:
         h1, h2 = load(f"ref_{light}_h1.exr"), load(f"ref_{light}_h2.exr")
         ref = 0.5 * (h1 + h2)
-        own = rel_mse(h1, h2) / 4
+        own = float(np.mean((h1 - h2) ** 2 / (ref**2 + 0.01))) / 4
         budgets = sorted({int(m[1]) for f in files if (m := re.match(rf"\w+?_{light}_(\d+)_\d+\.exr$", f))})
         for budget in budgets:
             best = {}

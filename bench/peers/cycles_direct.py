@@ -26,29 +26,33 @@ def main():
     bpy.ops.preferences.addon_enable(module="io_scene_gltf2")
     bpy.ops.import_scene.gltf(filepath=os.path.abspath(path))
     sc = bpy.context.scene
-    # glTF emitters are one-sided ("doubleSided": false): Cycles' emission is two-sided, so
-    # scale each emissive material's strength by (1 - Backfacing).
+    # glTF emitters are one-sided ("doubleSided": false) and Cycles' emission is two-sided:
+    # each emissive material's surface becomes Mix(its shader, black diffuse; Backfacing), and
+    # its emission sampling front faces only. The emission strength stays unlinked, so the
+    # light tree still weighs each emitter by its colour times strength.
     for mat in bpy.data.materials:
         if not mat.node_tree:
             continue
         nt = mat.node_tree
-        for node in list(nt.nodes):
-            if node.type != "BSDF_PRINCIPLED":
-                continue
-            inp = node.inputs["Emission Strength"]
-            col = node.inputs["Emission Color"].default_value
-            if inp.is_linked or max(col[0], col[1], col[2]) <= 0 or inp.default_value <= 0:
-                continue
-            geo = nt.nodes.new("ShaderNodeNewGeometry")
-            front = nt.nodes.new("ShaderNodeMath")
-            front.operation = "SUBTRACT"
-            front.inputs[0].default_value = 1.0
-            nt.links.new(geo.outputs["Backfacing"], front.inputs[1])
-            mul = nt.nodes.new("ShaderNodeMath")
-            mul.operation = "MULTIPLY"
-            mul.inputs[1].default_value = inp.default_value
-            nt.links.new(front.outputs[0], mul.inputs[0])
-            nt.links.new(mul.outputs[0], inp)
+        emissive = False
+        for node in nt.nodes:
+            if node.type == "BSDF_PRINCIPLED":
+                strength = node.inputs["Emission Strength"]
+                col = node.inputs["Emission Color"].default_value
+                emissive |= strength.is_linked or (max(col[:3]) > 0 and strength.default_value > 0)
+        if not emissive:
+            continue
+        output = next(n for n in nt.nodes if n.type == "OUTPUT_MATERIAL" and n.is_active_output)
+        surface = output.inputs["Surface"].links[0].from_socket
+        geo = nt.nodes.new("ShaderNodeNewGeometry")
+        black = nt.nodes.new("ShaderNodeBsdfDiffuse")
+        black.inputs["Color"].default_value = (0, 0, 0, 1)
+        mix = nt.nodes.new("ShaderNodeMixShader")
+        nt.links.new(geo.outputs["Backfacing"], mix.inputs["Fac"])
+        nt.links.new(surface, mix.inputs[1])
+        nt.links.new(black.outputs["BSDF"], mix.inputs[2])
+        nt.links.new(mix.outputs["Shader"], output.inputs["Surface"])
+        mat.cycles.emission_sampling = "FRONT"
     cams = [o for o in sc.objects if o.type == "CAMERA"]
     sc.camera = cams[0]
     world = bpy.data.worlds.new("black")

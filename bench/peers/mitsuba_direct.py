@@ -5,9 +5,10 @@ usage: mitsuba_direct.py SCENE.glb WIDTH HEIGHT SECONDS SEED OUT.exr [--spp N] [
 
 Reads only what those scenes use: meshes under node matrices, Lambertian base colours,
 one-sided emissive materials (KHR_materials_emissive_strength) and one perspective camera.
-Each emissive material becomes one Mitsuba mesh with an area emitter whose sampling weight is
-its power, so emitters are chosen in proportion to power and points on them by area. Prints
-one line: the samples per pixel rendered and the seconds the timed launch took.
+Each mesh primitive becomes one Mitsuba mesh (restir's writer gives each emissive material a
+primitive of its own); an emissive one gets an area emitter whose sampling weight is its
+power, so emitters are chosen in proportion to power and points on them by area. Prints one
+line: the samples per pixel taken and the seconds the timed launch took.
 """
 import json, os, struct, sys, tempfile, time
 
@@ -35,6 +36,9 @@ def read_glb(path):
         off = bv.get("byteOffset", 0) + a.get("byteOffset", 0)
         dt = COMP[a["componentType"]]
         n = NCOMP[a["type"]]
+        # What restir's glTF writer emits; anything else is refused rather than misread.
+        assert "sparse" not in a and not a.get("normalized", False), "sparse/normalized accessor"
+        assert bv.get("byteStride", n * np.dtype(dt).itemsize) == n * np.dtype(dt).itemsize, "strided"
         arr = np.frombuffer(binc, dtype=dt, count=a["count"] * n, offset=off)
         return arr.reshape(a["count"], n) if n > 1 else arr
 
@@ -66,6 +70,9 @@ def scene_dict(path, width, height, spp, seed, sampler, tmp):
     # Geometry: one PLY per (node, primitive); emitters split by material.
     k = 0
     for node in j["nodes"]:
+        assert "children" not in node and not {"translation", "rotation", "scale"} & set(node), (
+            "node hierarchies and TRS transforms are not read (restir's writer uses matrices)"
+        )
         if "mesh" not in node:
             continue
         m = np.array(node.get("matrix", np.eye(4).flatten()), dtype=np.float64).reshape(4, 4).T
@@ -97,7 +104,7 @@ def scene_dict(path, width, height, spp, seed, sampler, tmp):
                 shape["bsdf"] = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}}
             else:
                 write_ply(fn, pos, idx)
-                c = mat["pbrMetallicRoughness"]["baseColorFactor"][:3]
+                c = mat.get("pbrMetallicRoughness", {}).get("baseColorFactor", [1, 1, 1, 1])[:3]
                 shape["bsdf"] = {"type": "diffuse", "reflectance": {"type": "rgb", "value": c}}
             d["s%d" % k] = shape
             k += 1
@@ -125,20 +132,19 @@ def main():
     path, width, height, seconds, seed, out = a[0], int(a[1]), int(a[2]), float(a[3]), int(a[4]), a[5]
     fixed_spp = int(a[a.index("--spp") + 1]) if "--spp" in a else None
     sampler = a[a.index("--sampler") + 1] if "--sampler" in a else "multijitter"
-    tmp = tempfile.mkdtemp()
-    d = scene_dict(path, width, height, 16, seed, sampler, tmp)
-    scene = mi.load_dict(d)
+    with tempfile.TemporaryDirectory() as tmp:
+        scene = mi.load_dict(scene_dict(path, width, height, 16, seed, sampler, tmp))
 
     def launch(n, i):
         img = mi.render(scene, spp=n, seed=seed * 100003 + i)
-        return np.array(img, dtype=np.float64) * n
+        return np.array(img, dtype=np.float64)
 
-    # Each launch costs a fixed overhead (tracing the kernel, ~0.1 s here) besides its samples,
+    # Each launch costs a fixed overhead (tracing the kernel, 0.1-0.2 s here) besides its samples,
     # so the budget is met as a Mitsuba user would: one launch of N samples, N from the rate of
     # two calibration launches (16 and 64 spp, after one untimed launch of each size; none
     # counted; cached per scene and size).
     if fixed_spp is None:
-        name = "mitsuba_rate_%s_%dx%d.txt" % (os.path.basename(path), width, height)
+        name = "mitsuba_rate_%s_%dx%d_%s.txt" % (os.path.basename(path), width, height, sampler)
         key = os.path.join(os.path.dirname(os.path.abspath(out)), name)
         if os.path.exists(key):
             overhead, per_spp = map(float, open(key).read().split())
@@ -151,7 +157,7 @@ def main():
             t = time.perf_counter()
             launch(64, 10**6 + 2)
             t64 = time.perf_counter() - t
-            per_spp = (t64 - t16) / 48
+            per_spp = max((t64 - t16) / 48, t64 / 64 / 2)
             overhead = max(0.0, t16 - 16 * per_spp)
             open(key, "w").write("%g %g\n" % (overhead, per_spp))
         n = max(1, int(round((seconds - overhead) / per_spp)))
@@ -160,11 +166,11 @@ def main():
     # Warm-up at the same size (a new size may compile a kernel of its own), not counted.
     launch(n, 10**6 + 4)
     t0 = time.perf_counter()
-    acc = launch(n, 0)
-    spp = n
+    img = launch(n, 0)
     el = time.perf_counter() - t0
-    img = (acc / spp).astype(np.float32)
-    mi.util.write_bitmap(out, img[:, :, :3])
+    # The samples actually taken: multijitter (and stratified, ldsampler) round n up.
+    spp = scene.sensors()[0].sampler().sample_count()
+    mi.util.write_bitmap(out, img[:, :, :3].astype(np.float32))
     print("mitsuba spp %d seconds %.3f" % (spp, el))
 
 
