@@ -37,8 +37,10 @@ def load(path):
     raise SystemExit(path + ": no RGB channels")
 
 
-def rel_mse(t, r):
-    return float(np.mean((t - r) ** 2 / (r**2 + 0.01)))
+def rel_mse(t, r, diff=None):
+    """relMSE of `t` against `r`; of the difference `diff` at `r`'s pixels when given."""
+    d = t - r if diff is None else diff
+    return float(np.mean(d**2 / (r**2 + 0.01)))
 
 
 def spp_and_seconds(base):
@@ -72,7 +74,7 @@ def main():
     for light in lights:
         h1, h2 = load(f"ref_{light}_h1.exr"), load(f"ref_{light}_h2.exr")
         ref = 0.5 * (h1 + h2)
-        own = float(np.mean((h1 - h2) ** 2 / (ref**2 + 0.01))) / 4
+        own = rel_mse(None, ref, diff=h1 - h2) / 4
         budgets = sorted({int(m[1]) for f in files if (m := re.match(rf"\w+?_{light}_(\d+)_\d+\.exr$", f))})
         for budget in budgets:
             best = {}

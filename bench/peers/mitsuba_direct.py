@@ -63,7 +63,7 @@ def write_ply(path, pos, faces, normals=None):
         f.write(fa.tobytes())
 
 
-def scene_dict(path, width, height, spp, seed, sampler, tmp):
+def scene_dict(path, width, height, seed, sampler, tmp):
     j, acc = read_glb(path)
     mats = j["materials"]
     d = {"type": "scene", "integrator": {"type": "direct"}}
@@ -122,7 +122,9 @@ def scene_dict(path, width, height, spp, seed, sampler, tmp):
             origin=origin.tolist(), target=(origin + fwd).tolist(), up=up.tolist()
         ),
         "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"}},
-        "sampler": {"type": sampler, "sample_count": spp, "seed": seed},
+        # Every launch sets its own sample count (`mi.render(spp=...)`); the sampler is built
+        # with 16, which its scrambling still depends on.
+        "sampler": {"type": sampler, "sample_count": 16, "seed": seed},
     }
     return d
 
@@ -133,7 +135,7 @@ def main():
     fixed_spp = int(a[a.index("--spp") + 1]) if "--spp" in a else None
     sampler = a[a.index("--sampler") + 1] if "--sampler" in a else "multijitter"
     with tempfile.TemporaryDirectory() as tmp:
-        scene = mi.load_dict(scene_dict(path, width, height, 16, seed, sampler, tmp))
+        scene = mi.load_dict(scene_dict(path, width, height, seed, sampler, tmp))
 
     def launch(n, i):
         img = mi.render(scene, spp=n, seed=seed * 100003 + i)
