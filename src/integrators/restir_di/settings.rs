@@ -179,6 +179,8 @@ impl Default for RestirDiSettings {
             // relMSE of the direct light): no temporal reuse 0.0136, M cap 1 0.0139, M cap 3
             // 0.0148; at equal time, with the paper's cap 20 and 30 px, 2.1x worse than without
             // (the benchmark plaza: 3-4x, bench/results-*.md). Turn it on for animation.
+            // Without it each pixel keeps its spatial neighbours for the whole render, which
+            // lowered relMSE × iterations 1.1-1.3x (docs/restir.md §8).
             temporal: false,
             // The paper's cap of 20 × the current confidence (when temporal reuse is on).
             m_cap: 20.0,

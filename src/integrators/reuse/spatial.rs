@@ -2,7 +2,9 @@
 //! `spatial_samples` neighbours drawn uniformly in a disk of `radius` pixels, rejected when
 //! their normal or depth differ from this pixel's (the thresholds of [`ReuseParams`]), combined
 //! with this pixel's reservoir (the canonical input) under the chosen bias correction. Passes
-//! ping-pong: pass k reads only pass k − 1's output.
+//! ping-pong: pass k reads only pass k − 1's output. Without temporal reuse a pixel's neighbours
+//! are drawn once for the render rather than each iteration, which keeps the low-discrepancy
+//! stratification of their samples over the iterations.
 //!
 //! [`ReuseParams`]: super::ReuseParams
 
@@ -35,6 +37,13 @@ pub fn pass<R: Resampling>(
             pass as u64,
         ];
         let mut rng = Rng::for_key(frame.seed, &keys);
+        let mut fixed;
+        let neighbour_rng = if params.temporal {
+            &mut rng
+        } else {
+            fixed = fixed_neighbour_rng(frame.seed, pixel, R::SPATIAL_STREAM, pass);
+            &mut fixed
+        };
         let (chosen, count) = choose_neighbours(
             x,
             y,
@@ -45,7 +54,7 @@ pub fn pass<R: Resampling>(
             params.radius,
             params.normal_threshold,
             params.depth_threshold,
-            &mut rng,
+            neighbour_rng,
         );
         if count == 0 {
             return None;
@@ -71,6 +80,13 @@ pub fn pass<R: Resampling>(
         }
         Some(frame.combine(&inputs[..n], &mut rng))
     })
+}
+
+/// The stream of a pixel's neighbour offsets when temporal reuse is off: keyed by the pixel,
+/// the variant and the pass but not the iteration, so the pixel reuses the same neighbours in
+/// every iteration (docs/restir.md §8, "Neighbours").
+fn fixed_neighbour_rng(seed: u64, pixel: usize, stream: u64, pass: u32) -> Rng {
+    Rng::for_key(seed, &[pixel as u64, stream, pass as u64])
 }
 
 /// Neighbour pixel indices chosen for pixel (x, y): distinct, not the pixel itself, inside the
@@ -116,4 +132,43 @@ pub fn choose_neighbours(
         }
     }
     (out, count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrators::gbuffer::SimilarityKey;
+
+    /// A flat image: every pixel similar to every other.
+    fn flat_keys(width: u32, height: u32) -> Vec<SimilarityKey> {
+        let key = SimilarityKey {
+            hit: true,
+            ns: glam::Vec3::Z,
+            depth: 1.0,
+        };
+        vec![key; (width * height) as usize]
+    }
+
+    fn neighbours(rng: &mut Rng) -> Vec<u32> {
+        let keys = flat_keys(32, 32);
+        let (chosen, count) = choose_neighbours(16, 16, 32, 32, &keys, 5, 5.0, 0.9, 0.1, rng);
+        chosen[..count].to_vec()
+    }
+
+    /// Without temporal reuse the stream of a pixel's neighbours does not depend on the
+    /// iteration (one set per pixel and pass), but it does on the pixel, the pass and the seed.
+    #[test]
+    fn fixed_neighbours_depend_on_pixel_pass_and_seed_only() {
+        let a = neighbours(&mut fixed_neighbour_rng(7, 100, 9, 0));
+        assert_eq!(
+            a.len(),
+            5,
+            "a flat image accepts every try inside it: {a:?}"
+        );
+        assert_eq!(a, neighbours(&mut fixed_neighbour_rng(7, 100, 9, 0)));
+        assert_ne!(a, neighbours(&mut fixed_neighbour_rng(7, 101, 9, 0)));
+        assert_ne!(a, neighbours(&mut fixed_neighbour_rng(7, 100, 9, 1)));
+        assert_ne!(a, neighbours(&mut fixed_neighbour_rng(8, 100, 9, 0)));
+        assert_ne!(a, neighbours(&mut fixed_neighbour_rng(7, 100, 10, 0)));
+    }
 }
