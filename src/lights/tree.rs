@@ -462,24 +462,25 @@ struct BuildLight {
     light: u32,
 }
 
-/// Successive binary choices from the 64 index bits of a [`SelectionU`] and then its coin
+/// Successive binary choices from the top 63 index bits of a [`SelectionU`] and then its coin
 /// (§13.2): `u` is uniform over `0..range`; choosing "first" with probability `p` keeps the
 /// first `⌊p · range⌋` values, so the choice has probability `p` up to `1/range` and what is
 /// left of `u` stays exactly uniform for the next choice. The range shrinks by the chosen
-/// probability at every level (to `pmf · 2⁶⁴` after a whole path); when it falls below 2⁴⁰ the
-/// coin's top 24 bits, independent of the index, are appended once.
+/// probability at every level (to `pmf · 2⁶³` after a whole path); when it falls below 2³⁹ the
+/// coin's top 24 bits, independent of the index, are appended once. 63 bits rather than 64 keep
+/// every range, and the appended one, within `u64` (hardware conversions to and from `f64`).
 struct Choices {
-    u: u128,
-    range: u128,
-    coin: Option<u128>,
+    u: u64,
+    range: u64,
+    coin: Option<u64>,
 }
 
 impl Choices {
     fn new(u: SelectionU) -> Choices {
-        let coin = (u.coin as f64 * 16_777_216.0) as u128;
+        let coin = (u.coin as f64 * 16_777_216.0) as u64;
         Choices {
-            u: u.index as u128,
-            range: 1 << 64,
+            u: u.index >> 1,
+            range: 1 << 63,
             coin: (coin < 1 << 24).then_some(coin),
         }
     }
@@ -487,7 +488,7 @@ impl Choices {
     /// True (first) with probability `p_first`.
     #[inline]
     fn first(&mut self, p_first: f64) -> bool {
-        let t = ((self.range as f64 * p_first) as u128).min(self.range);
+        let t = ((self.range as f64 * p_first) as u64).min(self.range);
         let first = self.u < t;
         if first {
             self.range = t;
@@ -495,7 +496,7 @@ impl Choices {
             self.u -= t;
             self.range -= t;
         }
-        if self.range < 1 << 40 {
+        if self.range < 1 << 39 {
             if let Some(c) = self.coin.take() {
                 self.u = (self.u << 24) | c;
                 self.range <<= 24;

@@ -396,8 +396,8 @@ fn depth_is_limited_and_sampling_stays_exact() {
 #[test]
 fn choices_keep_their_probabilities_below_the_index_resolution() {
     let p = 1e-5f64;
-    // The coins that keep the branch: u = coin · 2²⁴ below 2⁶⁴·2²⁴·p⁴ ≈ 0.184 · 2²⁴.
-    let coin_max = 0.18f64;
+    // The coins that keep the branch: u = coin · 2²⁴ below 2⁶³·2²⁴·p⁴ ≈ 0.092 · 2²⁴.
+    let coin_max = 0.09f64;
     let n = 1u32 << 20;
     let mut hits = 0u64;
     for k in 0..n {
@@ -406,7 +406,7 @@ fn choices_keep_their_probabilities_below_the_index_resolution() {
         assert!((0..4).all(|_| c.first(p)), "coin {coin}");
         hits += c.first(0.5) as u64;
     }
-    let expected = 0.5 * (2f64.powi(64) * 2f64.powi(24) * p.powi(4)) / (coin_max * 2f64.powi(24));
+    let expected = 0.5 * (2f64.powi(63) * 2f64.powi(24) * p.powi(4)) / (coin_max * 2f64.powi(24));
     let frac = hits as f64 / n as f64;
     assert!(
         (frac - expected.min(1.0)).abs() < 0.01,
