@@ -84,7 +84,7 @@ pub fn pass<R: Resampling>(
 
 /// The stream of a pixel's neighbour offsets when temporal reuse is off: keyed by the pixel,
 /// the variant and the pass but not the iteration, so the pixel reuses the same neighbours in
-/// every iteration (docs/restir.md §8, "Neighbours").
+/// every iteration (docs/restir.md §8, "Which iterations draw them").
 fn fixed_neighbour_rng(seed: u64, pixel: usize, stream: u64, pass: u32) -> Rng {
     Rng::for_key(seed, &[pixel as u64, stream, pass as u64])
 }
@@ -156,9 +156,10 @@ mod tests {
     }
 
     /// Without temporal reuse the stream of a pixel's neighbours does not depend on the
-    /// iteration (one set per pixel and pass), but it does on the pixel, the pass and the seed.
+    /// iteration (one set per pixel and pass), but it does on the pixel, the pass, the seed and
+    /// the variant's stream.
     #[test]
-    fn fixed_neighbours_depend_on_pixel_pass_and_seed_only() {
+    fn fixed_neighbours_depend_on_pixel_pass_seed_and_variant_only() {
         let a = neighbours(&mut fixed_neighbour_rng(7, 100, 9, 0));
         assert_eq!(
             a.len(),
