@@ -15,6 +15,7 @@ use crate::sampling::Rng;
 use crate::scene::Camera;
 
 use super::mis::{self, ReuseInput};
+use super::spatial::FixedNeighbours;
 use super::{temporal, PixelReservoir, Resampling, ReuseParams};
 
 /// The side in pixels of the tiles in which the reuse passes visit the image
@@ -149,6 +150,8 @@ pub struct Reservoirs<S> {
     /// The previous iteration's final reservoirs.
     pub previous: Vec<PixelReservoir<S>>,
     scratch: Vec<PixelReservoir<S>>,
+    /// The spatial neighbours of every pixel without temporal reuse, drawn once per render.
+    fixed_neighbours: FixedNeighbours,
 }
 
 impl<S: Copy + Send + Sync> Default for Reservoirs<S> {
@@ -157,6 +160,7 @@ impl<S: Copy + Send + Sync> Default for Reservoirs<S> {
             current: Vec::new(),
             previous: Vec::new(),
             scratch: Vec::new(),
+            fixed_neighbours: FixedNeighbours::default(),
         }
     }
 }
@@ -169,6 +173,7 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
             current: vec![PixelReservoir::default(); pixels],
             previous: vec![PixelReservoir::default(); if temporal { pixels } else { 0 }],
             scratch: vec![PixelReservoir::default(); pixels],
+            fixed_neighbours: std::mem::take(&mut self.fixed_neighbours),
         };
     }
 
@@ -284,7 +289,15 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
     {
         let mut out = std::mem::take(&mut self.scratch);
         let frame = surfaces.reuse_frame(technique, params, seed, iteration);
-        let rays = super::spatial::pass(&frame, pass, &self.current, &mut out);
+        let fixed = if params.temporal {
+            None
+        } else {
+            let (w, h) = (frame.width, frame.height());
+            self.fixed_neighbours
+                .prepare(w, h, seed, R::SPATIAL_STREAM, params);
+            Some(&self.fixed_neighbours)
+        };
+        let rays = super::spatial::pass(&frame, pass, fixed, &self.current, &mut out);
         self.scratch = std::mem::replace(&mut self.current, out);
         rays
     }

@@ -9,6 +9,7 @@
 //! [`ReuseParams`]: super::ReuseParams
 
 use glam::Vec2;
+use rayon::prelude::*;
 
 use crate::integrators::gbuffer::{similar, SimilarityKey};
 use crate::sampling::warp::sample_uniform_disk_concentric;
@@ -16,7 +17,7 @@ use crate::sampling::Rng;
 
 use super::frame::ReuseFrame;
 use super::mis::{ReuseInput, MAX_INPUTS};
-use super::{PixelReservoir, Resampling, MAX_SPATIAL_SAMPLES};
+use super::{PixelReservoir, Resampling, ReuseParams, MAX_SPATIAL_SAMPLES};
 
 /// Spatial pass `pass` over the image: `out[p]` is `input[p]` (the canonical input) combined
 /// with the reservoirs of up to `spatial_samples` similar neighbours in `input` (ping-pong: only
@@ -24,6 +25,7 @@ use super::{PixelReservoir, Resampling, MAX_SPATIAL_SAMPLES};
 pub fn pass<R: Resampling>(
     frame: &ReuseFrame<'_, R>,
     pass: u32,
+    fixed: Option<&FixedNeighbours>,
     input: &[PixelReservoir<R::Sample>],
     out: &mut [PixelReservoir<R::Sample>],
 ) -> u64 {
@@ -37,25 +39,21 @@ pub fn pass<R: Resampling>(
             pass as u64,
         ];
         let mut rng = Rng::for_key(frame.seed, &keys);
-        let mut fixed;
-        let neighbour_rng = if params.temporal {
-            &mut rng
-        } else {
-            fixed = fixed_neighbour_rng(frame.seed, pixel, R::SPATIAL_STREAM, pass);
-            &mut fixed
+        let (chosen, count) = match fixed {
+            Some(fixed) => fixed.similar(pass, pixel, frame.keys, params),
+            None => choose_neighbours(
+                x,
+                y,
+                w,
+                h,
+                frame.keys,
+                params.spatial_samples,
+                params.radius,
+                params.normal_threshold,
+                params.depth_threshold,
+                &mut rng,
+            ),
         };
-        let (chosen, count) = choose_neighbours(
-            x,
-            y,
-            w,
-            h,
-            frame.keys,
-            params.spatial_samples,
-            params.radius,
-            params.normal_threshold,
-            params.depth_threshold,
-            neighbour_rng,
-        );
         if count == 0 {
             return None;
         }
@@ -82,11 +80,136 @@ pub fn pass<R: Resampling>(
     })
 }
 
+/// The neighbours every pixel tries in every iteration when temporal reuse is off (docs/restir.md
+/// §8, "Which iterations draw them"): per pass and pixel, the distinct pixels inside the image
+/// that its offsets land on, in the order drawn. The offsets come from a stream keyed by the
+/// pixel, the variant and the pass but not the iteration, so they are drawn once per render and
+/// kept; only the similarity test, which reads the iteration's G-buffer, is repeated. The pixels
+/// chosen are exactly those [`choose_neighbours`] chooses from that stream.
+#[derive(Default)]
+pub struct FixedNeighbours {
+    /// What the lists were drawn for: image size, seed, variant stream, samples, radius bits.
+    drawn_for: Option<(u32, u32, u64, u64, u32, u32)>,
+    /// Per pass, `samples` entries per pixel, [`NONE`] past the pixel's last.
+    passes: Vec<Vec<u32>>,
+    samples: usize,
+}
+
+/// An unused entry of [`FixedNeighbours`].
+const NONE: u32 = u32::MAX;
+
+impl FixedNeighbours {
+    /// Draws the lists for `width × height`, `seed`, the variant's `stream` and `params`
+    /// (nothing when they were drawn for the same ones).
+    pub fn prepare(
+        &mut self,
+        width: u32,
+        height: u32,
+        seed: u64,
+        stream: u64,
+        params: &ReuseParams,
+    ) {
+        let samples = params.spatial_samples.min(MAX_SPATIAL_SAMPLES);
+        let key = (
+            width,
+            height,
+            seed,
+            stream,
+            samples,
+            params.radius.to_bits(),
+        );
+        if self.drawn_for == Some(key) && self.passes.len() == params.spatial_passes as usize {
+            return;
+        }
+        let k = samples as usize;
+        let pixels = width as usize * height as usize;
+        self.passes = (0..params.spatial_passes)
+            .map(|pass| {
+                let mut list = vec![NONE; pixels * k];
+                list.par_chunks_mut(k.max(1))
+                    .enumerate()
+                    .for_each(|(pixel, entries)| {
+                        let (x, y) = (
+                            (pixel % width as usize) as u32,
+                            (pixel / width as usize) as u32,
+                        );
+                        let mut rng = fixed_neighbour_rng(seed, pixel, stream, pass);
+                        let mut count = 0;
+                        for _ in 0..k {
+                            if let Some(index) =
+                                offset_pixel(x, y, width, height, params.radius, &mut rng)
+                            {
+                                if !entries[..count].contains(&index) {
+                                    entries[count] = index;
+                                    count += 1;
+                                }
+                            }
+                        }
+                    });
+                list
+            })
+            .collect();
+        self.samples = k;
+        self.drawn_for = Some(key);
+    }
+
+    /// The entries of `pixel`'s list for `pass` whose domain is similar to the pixel's.
+    fn similar(
+        &self,
+        pass: u32,
+        pixel: usize,
+        keys: &[SimilarityKey],
+        params: &ReuseParams,
+    ) -> ([u32; MAX_SPATIAL_SAMPLES as usize], usize) {
+        let mut out = [0u32; MAX_SPATIAL_SAMPLES as usize];
+        let mut count = 0;
+        let center = &keys[pixel];
+        let k = self.samples;
+        for &index in &self.passes[pass as usize][pixel * k..pixel * k + k] {
+            if index == NONE {
+                break;
+            }
+            let n = &keys[index as usize];
+            if similar(
+                center,
+                n,
+                n.depth,
+                center.depth,
+                params.normal_threshold,
+                params.depth_threshold,
+            ) {
+                out[count] = index;
+                count += 1;
+            }
+        }
+        (out, count)
+    }
+}
+
 /// The stream of a pixel's neighbour offsets when temporal reuse is off: keyed by the pixel,
 /// the variant and the pass but not the iteration, so the pixel reuses the same neighbours in
 /// every iteration (docs/restir.md §8, "Which iterations draw them").
 fn fixed_neighbour_rng(seed: u64, pixel: usize, stream: u64, pass: u32) -> Rng {
     Rng::for_key(seed, &[pixel as u64, stream, pass as u64])
+}
+
+/// The pixel one offset drawn uniformly in the disk of `radius` around pixel (x, y) lands on:
+/// `None` outside the image or on the pixel itself.
+fn offset_pixel(
+    x: u32,
+    y: u32,
+    width: u32,
+    height: u32,
+    radius: f32,
+    rng: &mut Rng,
+) -> Option<u32> {
+    let offset = sample_uniform_disk_concentric(rng.next_vec2()) * radius;
+    let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
+    if !(q.x >= 0.0 && q.y >= 0.0 && q.x < width as f32 && q.y < height as f32) {
+        return None;
+    }
+    let index = q.y as u32 * width + q.x as u32;
+    (index != y * width + x).then_some(index)
 }
 
 /// Neighbour pixel indices chosen for pixel (x, y): distinct, not the pixel itself, inside the
@@ -106,16 +229,12 @@ pub fn choose_neighbours(
 ) -> ([u32; MAX_SPATIAL_SAMPLES as usize], usize) {
     let mut out = [0u32; MAX_SPATIAL_SAMPLES as usize];
     let mut count = 0usize;
-    let center_index = y * width + x;
-    let center = &keys[center_index as usize];
+    let center = &keys[(y * width + x) as usize];
     for _ in 0..samples.min(MAX_SPATIAL_SAMPLES) {
-        let offset = sample_uniform_disk_concentric(rng.next_vec2()) * radius;
-        let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
-        if !(q.x >= 0.0 && q.y >= 0.0 && q.x < width as f32 && q.y < height as f32) {
+        let Some(index) = offset_pixel(x, y, width, height, radius, rng) else {
             continue;
-        }
-        let index = q.y as u32 * width + q.x as u32;
-        if index == center_index || out[..count].contains(&index) {
+        };
+        if out[..count].contains(&index) {
             continue;
         }
         let n = &keys[index as usize];
@@ -153,6 +272,58 @@ mod tests {
         let keys = flat_keys(32, 32);
         let (chosen, count) = choose_neighbours(16, 16, 32, 32, &keys, 5, 5.0, 0.9, 0.1, rng);
         chosen[..count].to_vec()
+    }
+
+    /// The kept lists choose exactly what [`choose_neighbours`] chooses from the fixed stream,
+    /// on an image whose keys reject some neighbours (normals and depths vary, some pixels
+    /// missed), at the image's borders too, and for every pass.
+    #[test]
+    fn kept_neighbours_are_those_the_fixed_stream_chooses() {
+        let (w, h) = (24u32, 17u32);
+        let mut rng = Rng::for_key(3, &[1]);
+        let keys: Vec<SimilarityKey> = (0..w * h)
+            .map(|_| SimilarityKey {
+                hit: rng.next_f32() > 0.1,
+                ns: if rng.next_f32() > 0.3 {
+                    glam::Vec3::Z
+                } else {
+                    glam::Vec3::X
+                },
+                depth: 1.0 + 0.3 * rng.next_f32(),
+            })
+            .collect();
+        let mut params = ReuseParams::for_weights(super::super::BiasCorrection::Pairwise);
+        params.spatial_samples = 6;
+        params.spatial_passes = 2;
+        params.radius = 4.0;
+        let mut fixed = FixedNeighbours::default();
+        fixed.prepare(w, h, 11, 9, &params);
+        let mut chosen_any = 0;
+        for pass in 0..2 {
+            for pixel in 0..(w * h) as usize {
+                let (x, y) = (pixel as u32 % w, pixel as u32 / w);
+                let (a, n) = fixed.similar(pass, pixel, &keys, &params);
+                let mut stream = fixed_neighbour_rng(11, pixel, 9, pass);
+                let (b, m) = choose_neighbours(
+                    x,
+                    y,
+                    w,
+                    h,
+                    &keys,
+                    params.spatial_samples,
+                    params.radius,
+                    params.normal_threshold,
+                    params.depth_threshold,
+                    &mut stream,
+                );
+                assert_eq!(a[..n], b[..m], "pixel {pixel}, pass {pass}");
+                chosen_any += n;
+            }
+        }
+        assert!(
+            chosen_any > 1000,
+            "too few neighbours chosen to test: {chosen_any}"
+        );
     }
 
     /// Without temporal reuse the stream of a pixel's neighbours does not depend on the
