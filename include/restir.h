@@ -198,6 +198,11 @@ typedef struct restir_di_settings {
   // version 2: a caller whose `struct_size` ends before it gets the default, AUTO, where the
   // library before version 2 always resampled its BSDF candidates.)
   uint32_t bsdf_strategy;
+  // Samples the last spatial pass picks among the reservoirs it combined for shading, 1 to
+  // 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 3: a caller
+  // whose `struct_size` ends before it gets the default, or 1 with `visibility_cache`,
+  // which keeps one shaded sample per pixel.)
+  uint32_t shading_samples;
 } restir_di_settings;
 
 // ReSTIR GI options (the `restir render` flags `--gi-*`). Fill with

@@ -198,6 +198,9 @@ settings_args! { DiArgs for RestirDiSettings {
     radius => radius: f32,
     /// ReSTIR DI: spatial reuse passes.
     spatial_passes => spatial_passes: u32,
+    /// ReSTIR DI: samples the last spatial pass picks among its inputs for shading (1 to 4;
+    /// 1 shades the reservoir's sample alone).
+    shading_samples => shading_samples: u32,
     /// ReSTIR DI: MIS weights of reuse: none, talbot or pairwise.
     bias_correction => bias_correction: integrators::BiasCorrection,
     /// ReSTIR DI: reuse shadow-ray results of unchanged samples (biased; see the README).
@@ -969,6 +972,8 @@ mod tests {
             "2",
             "--visibility-cache",
             "true",
+            "--shading-samples",
+            "1",
             "--temporal",
             "true",
         ])
@@ -983,6 +988,7 @@ mod tests {
                 spatial_samples: 3,
                 spatial_passes: 2,
                 visibility_cache: true,
+                shading_samples: 1,
                 temporal: true,
                 ..RestirDiSettings::default()
             }

@@ -492,6 +492,9 @@ pub fn describe_restir(r: &RestirDiSettings) -> String {
             ),
         },
     ];
+    if r.shading_samples > 1 && r.spatial_passes > 0 && r.spatial_samples > 0 {
+        parts.push(format!("{} shading samples", r.shading_samples));
+    }
     if r.visibility_cache {
         parts.push("visibility cache on".to_string());
     }
@@ -695,9 +698,9 @@ mod tests {
         for needle in [
             "RIS is ReSTIR DI with temporal, spatial and visibility reuse off (2 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading)",
             "the ReSTIR rows (except \"defaults\") use: 2 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, visibility reuse off, \
-             temporal reuse off, 1 spatial pass of 5 neighbours in 8 px, light candidates from the tree light sampler.",
+             temporal reuse off, 1 spatial pass of 5 neighbours in 8 px, 3 shading samples, light candidates from the tree light sampler.",
             "\"ReSTIR DI, pairwise, defaults\" uses the library defaults: 2 light and 1 BSDF candidates (4 BSDF at glossy hits), BSDF resampled at glossy hits, else at shading, \
-             visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px, light candidates from the tree light sampler.",
+             visibility reuse off, temporal reuse off, 1 spatial pass of 5 neighbours in 5 px, 3 shading samples, light candidates from the tree light sampler.",
         ] {
             assert!(md.contains(needle), "expected {needle:?} in:\n{md}");
         }
@@ -721,6 +724,7 @@ mod tests {
             visibility_reuse: false,
             temporal: true,
             visibility_cache: true,
+            shading_samples: 1,
             light_sampler: LightSamplerKind::Uniform,
             ..RestirDiSettings::default()
         };

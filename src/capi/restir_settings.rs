@@ -79,10 +79,17 @@ pub struct restir_di_settings {
     /// version 2: a caller whose `struct_size` ends before it gets the default, AUTO, where the
     /// library before version 2 always resampled its BSDF candidates.)
     pub bsdf_strategy: u32,
+    /// Samples the last spatial pass picks among the reservoirs it combined for shading, 1 to
+    /// 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 3: a caller
+    /// whose `struct_size` ends before it gets the default, or 1 with `visibility_cache`,
+    /// which keeps one shaded sample per pixel.)
+    pub shading_samples: u32,
 }
 
 /// The size of the first version of `restir_di_settings`, which ends after `light_tiles`.
 const DI_V1_SIZE: usize = std::mem::offset_of!(restir_di_settings, bsdf_strategy);
+/// The size of the second version, which ends after `bsdf_strategy`.
+const DI_V2_SIZE: usize = std::mem::offset_of!(restir_di_settings, shading_samples);
 
 /// ReSTIR GI options (the `restir render` flags `--gi-*`). Fill with
 /// `restir_gi_settings_init(&s, sizeof s)`, change fields, and point
@@ -159,7 +166,11 @@ fn flag(v: u32, what: &str) -> Result<bool, CapiError> {
 
 impl Versioned for restir_di_settings {
     const NAME: &'static str = "restir_di_settings";
-    const SIZES: &'static [usize] = &[DI_V1_SIZE, std::mem::size_of::<restir_di_settings>()];
+    const SIZES: &'static [usize] = &[
+        DI_V1_SIZE,
+        DI_V2_SIZE,
+        std::mem::size_of::<restir_di_settings>(),
+    ];
 
     fn defaults() -> Self {
         let d = RestirDiSettings::default();
@@ -178,6 +189,7 @@ impl Versioned for restir_di_settings {
             visibility_cache: d.visibility_cache.into(),
             light_tiles: d.light_tiles.into(),
             bsdf_strategy: bsdf_strategy_code(d.bsdf_strategy),
+            shading_samples: d.shading_samples,
         }
     }
 }
@@ -225,6 +237,13 @@ pub(super) fn di_settings(
                      presampled before the shading points are known, so set light_tiles to 0"
                 )));
             }
+            let visibility_cache = flag(o.visibility_cache, &what("visibility_cache"))?;
+            // A caller from before `shading_samples` with the cache on keeps one shaded sample.
+            let shading_samples = if (o.struct_size as usize) <= DI_V2_SIZE && visibility_cache {
+                1
+            } else {
+                o.shading_samples
+            };
             RestirDiSettings {
                 candidates: o.candidates,
                 bsdf_candidates: o.bsdf_candidates,
@@ -236,9 +255,10 @@ pub(super) fn di_settings(
                 radius: o.radius,
                 spatial_passes: o.spatial_passes,
                 bias_correction: bias_correction(o.bias_correction, &what("bias_correction"))?,
-                visibility_cache: flag(o.visibility_cache, &what("visibility_cache"))?,
+                visibility_cache,
                 light_tiles,
                 bsdf_strategy: bsdf_strategy(o.bsdf_strategy, &what("bsdf_strategy"))?,
+                shading_samples,
                 ..base
             }
         }

@@ -172,6 +172,11 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
         ("restir_di_settings", "light_tiles", flag(dd.light_tiles)),
         (
             "restir_di_settings",
+            "shading_samples",
+            dd.shading_samples.to_string(),
+        ),
+        (
+            "restir_di_settings",
             "bsdf_strategy",
             format!(
                 "RESTIR_BSDF_STRATEGY_{}",
@@ -254,12 +259,35 @@ fn a_first_version_di_struct_gets_the_bsdf_strategy_default() {
     );
 }
 
+/// A caller of the second version (its `struct_size` ends after `bsdf_strategy`) gets the
+/// default shading samples, or one with the visibility cache, which it could turn on before
+/// (so that its settings stay valid).
+#[test]
+fn a_second_version_di_struct_gets_the_shading_samples_it_can_use() {
+    let v2 = std::mem::offset_of!(restir_di_settings, shading_samples);
+    for cache in [0, 1] {
+        let mut o = di_defaults();
+        o.struct_size = v2 as u32;
+        (o.visibility_cache, o.temporal) = (cache, cache);
+        o.shading_samples = 4;
+        // SAFETY: `o` is a whole struct, so its first `struct_size` bytes are readable.
+        let read = unsafe { crate::capi::read_sized(&o) }.expect("version 2 is a version");
+        let s = di_settings(Some(&read), None).expect("valid");
+        let expected = if cache == 1 {
+            1
+        } else {
+            RestirDiSettings::default().shading_samples
+        };
+        assert_eq!(s.shading_samples, expected, "visibility cache {cache}");
+    }
+}
+
 #[test]
 fn every_restir_option_reaches_the_settings() {
     let ls = LightSamplerKind::Power;
     type Change = fn(&mut restir_di_settings);
     type Expect = fn(&RestirDiSettings) -> bool;
-    let di_cases: [(&str, Change, Expect); 13] = [
+    let di_cases: [(&str, Change, Expect); 14] = [
         ("candidates", |o| o.candidates = 3, |s| s.candidates == 3),
         (
             "bsdf_candidates",
@@ -298,9 +326,15 @@ fn every_restir_option_reaches_the_settings() {
             "visibility_cache",
             |o| {
                 o.visibility_cache = 1;
-                o.temporal = 1
+                o.temporal = 1;
+                o.shading_samples = 1
             },
             |s| s.visibility_cache,
+        ),
+        (
+            "shading_samples",
+            |o| o.shading_samples = 2,
+            |s| s.shading_samples == 2,
         ),
         ("light_tiles", |o| o.light_tiles = 1, |s| s.light_tiles),
         (

@@ -281,6 +281,7 @@ impl<'w> RestirDi<'w> {
             &current.gbuffer,
             &current.domains,
             &self.reservoirs.current,
+            self.reservoirs.shading_picks(),
             &mut self.cache,
             &policy,
             bsdf,

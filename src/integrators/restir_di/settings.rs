@@ -114,6 +114,10 @@ pub struct RestirDiSettings {
     pub radius: f32,
     /// Spatial passes (ping-pong).
     pub spatial_passes: u32,
+    /// Samples the last spatial pass hands to shading per pixel, picked among the inputs it
+    /// combined (1 to [`MAX_SHADING_SAMPLES`](crate::integrators::reuse::MAX_SHADING_SAMPLES);
+    /// 1 shades the reservoir's sample alone; docs/restir.md §10).
+    pub shading_samples: u32,
     /// Smallest cosine between a neighbour's shading normal and this pixel's.
     pub normal_threshold: f32,
     /// Largest relative depth difference of a neighbour.
@@ -194,6 +198,16 @@ impl Default for RestirDiSettings {
             // 30 px is for a moving camera at 1920x1080.
             radius: 5.0,
             spatial_passes: 1,
+            // Three picks: most of the selection coin's noise (visibility, colour) goes for two
+            // more shadow rays. Equal time, relMSE against long references, seeds 1 / 2 (1, 2,
+            // 3, 4 picks): the benchmark plaza at 256x192, 8 s, 1k lights 2.78e-3 / 3.15e-3,
+            // 2.32e-3 / 2.74e-3, 2.11e-3 / 2.49e-3, 2.16e-3 / 2.39e-3; 32k lights 1.04e-2 /
+            // 9.27e-3, 8.70e-3 / 7.80e-3, 7.64e-3 / 8.24e-3, 7.86e-3 / 8.42e-3; the default
+            // scene's direct light at 320x180, 8 s, 2.40e-3 / 2.39e-3, 1.93e-3 / 1.89e-3,
+            // 1.76e-3 / 1.73e-3, 1.70e-3 / 1.72e-3. Scenes not used to choose it (320x180, 4 s,
+            // 1 and 3 picks): punctual_lights 2.80e-4 / 2.94e-4 and 1.96e-4 / 1.96e-4,
+            // many_light_room 1.05e-2 / 1.15e-2 and 7.31e-3 / 8.13e-3.
+            shading_samples: 3,
             // The paper's similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
             depth_threshold: 0.1,
@@ -238,6 +252,9 @@ impl RestirDiSettings {
             .map_err(RestirDiError::InvalidSetting)?;
         if self.visibility_cache && !self.temporal {
             return bad("the visibility cache serves the samples temporal reuse keeps: it needs temporal reuse".into());
+        }
+        if self.visibility_cache && self.shading_samples > 1 {
+            return bad("the visibility cache keeps the visibility of one shaded sample per pixel: use it with --shading-samples 1".into());
         }
         if self.visibility_cache_max_offset < 0.0 || self.visibility_cache_max_offset.is_nan() {
             return bad("visibility cache offset is negative".into());
@@ -313,6 +330,7 @@ impl RestirDiSettings {
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,
             bias_correction: self.bias_correction,
+            shading_samples: self.shading_samples,
             #[cfg(test)]
             fault: crate::integrators::reuse::mis::MisFault::None,
         }

@@ -21,13 +21,15 @@ use crate::sampling::sampler::Sampler;
 use crate::world::World;
 
 use super::candidates::{bsdf_candidate, Stop};
-use super::shift::DiReservoir;
+use super::shift::{DiReservoir, DiSample};
 use super::target::Balance;
+use super::target::Contribution;
 use super::visibility::{
     visible_at_pixel, CacheEntry, CachePolicy, VisibilityCache, VisibilityCounters,
 };
 use super::{RestirDiSettings, STAGE_SHADING};
 use crate::integrators::domain::Domain;
+use crate::integrators::reuse::ShadingPicks;
 
 /// What the BSDF samples at shading need: the candidates' light sampler and counts, and the
 /// iteration's random streams.
@@ -53,6 +55,7 @@ pub(crate) fn pass(
     gbuffer: &[GBufferTexel],
     domains: &[Option<Domain>],
     reservoirs: &[DiReservoir],
+    picks: Option<(&[ShadingPicks], &[DiReservoir])>,
     cache: &mut VisibilityCache,
     policy: &CachePolicy,
     bsdf: Option<BsdfAtShading<'_>>,
@@ -80,16 +83,26 @@ pub(crate) fn pass(
                     let m_b = b.settings.shading_bsdf_samples(domain.glossy);
                     (m_b > 0).then(|| Balance::new(b.sampler, domain, b.settings.candidates, m_b))
                 });
-                *out += light_sample(
-                    world,
-                    texel,
-                    domain,
-                    r,
-                    mis.as_ref(),
-                    cache,
-                    policy,
-                    &mut vis,
-                );
+                *out += match picks {
+                    Some((picks, sources)) if picks[pixel].count > 0 => picked_samples(
+                        world,
+                        domain,
+                        &picks[pixel],
+                        sources,
+                        mis.as_ref(),
+                        &mut vis,
+                    ),
+                    _ => light_sample(
+                        world,
+                        texel,
+                        domain,
+                        r,
+                        mis.as_ref(),
+                        cache,
+                        policy,
+                        &mut vis,
+                    ),
+                };
                 if let (Some(b), Some(mis)) = (&bsdf, &mis) {
                     let mut rng = b.view.stage_sampler(pixel, STAGE_SHADING, b.iteration);
                     let l = bsdf_samples(world, domain, mis, &mut rng, &mut vis);
@@ -128,16 +141,54 @@ fn light_sample(
     if !visible {
         return Vec3::ZERO;
     }
-    let m_light = mis.map_or(1.0, |mis| {
-        let emission = r.reservoir.y.and_then(|s| s.emission);
-        let (light, bsdf) = mis.densities(world, domain, &y, emission.as_ref(), &c);
-        if bsdf > 0.0 {
-            light / (light + bsdf)
-        } else {
-            1.0
+    let Some(sample) = r.reservoir.y else {
+        return Vec3::ZERO;
+    };
+    c.f * big_w * light_weight(world, domain, &sample, &c, mis)
+}
+
+/// The light strategy's MIS weight `m_l(y)` of the light point `y` (integrand `c` at
+/// `domain`): 1 without BSDF samples at shading.
+fn light_weight(
+    world: &World,
+    domain: &Domain,
+    y: &DiSample,
+    c: &Contribution,
+    mis: Option<&Balance<'_>>,
+) -> f32 {
+    mis.map_or(1.0, |mis| {
+        mis.light_weight(world, domain, &y.point, y.emission.as_ref(), c)
+    })
+}
+
+/// The samples the last spatial pass picked for shading (docs/restir.md §10):
+/// `Σ_j weight_j · f_q(y_j) · V(y_j) · m_l(y_j)`, one shadow ray for each pick whose visibility
+/// is not known. `sources` holds the picks' samples (the pass's input reservoirs).
+fn picked_samples(
+    world: &World,
+    domain: &Domain,
+    picks: &ShadingPicks,
+    sources: &[DiReservoir],
+    mis: Option<&Balance<'_>>,
+    counters: &mut VisibilityCounters,
+) -> Vec3 {
+    let mut l = Vec3::ZERO;
+    for j in 0..picks.count as usize {
+        let Some(y) = sources[picks.source[j] as usize].reservoir.y else {
+            continue;
+        };
+        let Some(c) = domain.contribution_of(world, &y.point, y.emission.as_ref()) else {
+            continue;
+        };
+        if !picks.visible[j] {
+            counters.rays += 1;
+            if !domain.visible(world, &y.point, &c) {
+                continue;
+            }
         }
-    });
-    c.f * big_w * m_light
+        l += c.f * picks.weight[j] * light_weight(world, domain, &y, &c, mis);
+    }
+    l
 }
 
 /// The domain's BSDF samples at shading, each `f(x) / (M_l p_light(x) + M_b p_bsdf(x))` where

@@ -168,6 +168,26 @@ impl<'a> Balance<'a> {
         let p_bsdf = domain.pdf_bsdf_area(world, y, emission, c);
         (self.m_l * p_light, self.m_b * p_bsdf)
     }
+
+    /// The light strategy's weight `m_l(y) = M_l p_light / (M_l p_light + M_b p_bsdf)` at the
+    /// light point `y` (integrand `c` at `domain`): 1 where the BSDF cannot reach `y`, without
+    /// asking the light sampler then.
+    pub(crate) fn light_weight(
+        &self,
+        world: &World,
+        domain: &Domain,
+        y: &LightPoint,
+        emission: Option<&TriangleEmission>,
+        c: &Contribution,
+    ) -> f32 {
+        let bsdf = self.m_b * domain.pdf_bsdf_area(world, y, emission, c);
+        if bsdf > 0.0 {
+            let light = self.m_l * (self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y));
+            light / (light + bsdf)
+        } else {
+            1.0
+        }
+    }
 }
 
 /// Two light points are the same sample (same light, same barycentrics).

@@ -21,7 +21,7 @@ use crate::integrators::iteration::{Iterate, View};
 use crate::integrators::render::{render, Budget, IntegratorSettings, RenderSettings};
 use crate::integrators::restir::Restir;
 use crate::integrators::reuse::mis::MisFault;
-use crate::integrators::reuse::{BiasCorrection, MAX_SPATIAL_SAMPLES};
+use crate::integrators::reuse::{BiasCorrection, MAX_SHADING_SAMPLES, MAX_SPATIAL_SAMPLES};
 use crate::integrators::PathSettings;
 use crate::scene::{generate, Camera, Scene};
 
@@ -242,11 +242,36 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         2 * ITERATIONS,
     ));
     // The defaults: light candidates from the light tree at the domain's point and normal (no
-    // tiles), and BSDF candidates.
+    // tiles), BSDF candidates, several samples picked for shading.
     out.push((
         "defaults (2 tree light candidates), radius 3".to_string(),
         RestirDiSettings {
             radius: 3.0,
+            ..RestirDiSettings::default()
+        },
+        2 * ITERATIONS,
+    ));
+    // The reservoir's sample alone at shading, and the most picks after two passes (picks of
+    // inputs whose visibility the targets include, with visibility reuse; the configurations
+    // above with temporal reuse pick the default three).
+    out.push((
+        "defaults with one shading sample, radius 3".to_string(),
+        RestirDiSettings {
+            radius: 3.0,
+            shading_samples: 1,
+            ..RestirDiSettings::default()
+        },
+        2 * ITERATIONS,
+    ));
+    out.push((
+        format!(
+            "pairwise, {MAX_SHADING_SAMPLES} shading samples, 2 passes, visibility reuse, radius 3"
+        ),
+        RestirDiSettings {
+            radius: 3.0,
+            shading_samples: MAX_SHADING_SAMPLES,
+            spatial_passes: 2,
+            visibility_reuse: true,
             ..RestirDiSettings::default()
         },
         2 * ITERATIONS,
@@ -795,6 +820,27 @@ fn wrong_mis_weights_are_caught() {
     }
 }
 
+/// The negative control of the samples picked for shading: each counted once however often it
+/// was picked, so that heavy inputs lose weight.
+#[test]
+fn wrong_pick_weights_are_caught() {
+    let r = reference(generate::cornell_box(), REF_SPP);
+    let rs = RestirDiSettings {
+        radius: 3.0,
+        ..RestirDiSettings::default()
+    };
+    assert!(rs.shading_samples > 1);
+    let (worst, rel, failures) = compare(&r, &rs, 2 * ITERATIONS, MisFault::PickedOnce);
+    println!(
+        "picks counted once: relative error {:+.3}%, worst |z| {worst:.2}",
+        100.0 * rel
+    );
+    assert!(
+        !failures.is_empty(),
+        "picks counted once were not caught (worst |z| = {worst:.2}, expected ≥ {Z_LIMIT})"
+    );
+}
+
 #[test]
 fn image_is_identical_for_one_and_two_threads() {
     let scene = generate::cornell_box();
@@ -899,9 +945,26 @@ fn bias_correction_names_parse() {
     assert!(e.to_string().contains("needs temporal reuse"), "{e}");
     let cache = RestirDiSettings {
         temporal: true,
+        shading_samples: 1,
         ..cache_without_history
     };
     assert!(cache.validate().is_ok());
+    let e = RestirDiSettings {
+        shading_samples: 3,
+        ..cache
+    }
+    .validate()
+    .expect_err("cache with three shading samples");
+    assert!(e.to_string().contains("--shading-samples 1"), "{e}");
+    for bad in [0, MAX_SHADING_SAMPLES + 1] {
+        let e = RestirDiSettings {
+            shading_samples: bad,
+            ..RestirDiSettings::default()
+        }
+        .validate()
+        .expect_err("shading samples out of range");
+        assert!(e.to_string().contains("shading samples"), "{e}");
+    }
 }
 
 /// The mean luminance of `run`'s image of `scene` at 640 × 360 (4 iterations, seed 3) with and
@@ -917,8 +980,9 @@ fn cache_effect(scene: Scene, visibility_reuse: bool) -> (f64, f64, f64, u64) {
             bsdf_candidates: 0,
             glossy_bsdf_candidates: 0,
             radius: 30.0,
-            // The cache serves samples that temporal reuse keeps.
+            // The cache serves samples that temporal reuse keeps, one per pixel.
             temporal: true,
+            shading_samples: 1,
             ..RestirDiSettings::default()
         };
         let mut s = settings_for(&scene, IntegratorSettings::RestirDi(rs.clone()), 4, 3);

@@ -101,6 +101,8 @@ impl RestirGiSettings {
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,
             bias_correction: self.bias_correction,
+            // GI shades its reservoir's sample alone (several picks are ReSTIR DI's so far).
+            shading_samples: 1,
             #[cfg(test)]
             fault: crate::integrators::reuse::mis::MisFault::None,
         }

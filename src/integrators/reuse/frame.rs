@@ -16,7 +16,7 @@ use crate::scene::Camera;
 
 use super::mis::{self, ReuseInput};
 use super::spatial::FixedNeighbours;
-use super::{temporal, PixelReservoir, Resampling, ReuseParams};
+use super::{temporal, PixelReservoir, Resampling, ReuseParams, ShadingPicks};
 
 /// The side in pixels of the tiles in which the reuse passes visit the image
 /// ([`ReuseFrame::map_pixels`]): with the disk of neighbours around it, a tile's window of the
@@ -152,6 +152,8 @@ pub struct Reservoirs<S> {
     scratch: Vec<PixelReservoir<S>>,
     /// The spatial neighbours of every pixel without temporal reuse, drawn once per render.
     fixed_neighbours: FixedNeighbours,
+    /// The last spatial pass's picks for shading, one per pixel (empty when it makes none).
+    picks: Vec<ShadingPicks>,
 }
 
 impl<S: Copy + Send + Sync> Default for Reservoirs<S> {
@@ -161,6 +163,7 @@ impl<S: Copy + Send + Sync> Default for Reservoirs<S> {
             previous: Vec::new(),
             scratch: Vec::new(),
             fixed_neighbours: FixedNeighbours::default(),
+            picks: Vec::new(),
         }
     }
 }
@@ -174,6 +177,7 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
             previous: vec![PixelReservoir::default(); if temporal { pixels } else { 0 }],
             scratch: vec![PixelReservoir::default(); pixels],
             fixed_neighbours: std::mem::take(&mut self.fixed_neighbours),
+            picks: Vec::new(),
         };
     }
 
@@ -227,13 +231,26 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
             rays += self.temporal_pass(surfaces, technique, params, view, iteration);
         }
         clock.lap(seconds.0);
-        if params.spatial_samples > 0 {
+        let spatial = params.spatial_samples > 0 && params.spatial_passes > 0;
+        let pixels = self.current.len();
+        if spatial && params.shading_samples > 1 {
+            self.picks.resize(pixels, ShadingPicks::default());
+        } else {
+            self.picks = Vec::new();
+        }
+        if spatial {
             for pass in 0..params.spatial_passes {
                 rays += self.spatial_pass(surfaces, technique, params, view.seed, iteration, pass);
             }
         }
         clock.lap(seconds.1);
         rays
+    }
+
+    /// The last spatial pass's picks for shading and the reservoirs their `source` indexes
+    /// (that pass's input), or `None` when it made none (shade [`Self::current`]).
+    pub fn shading_picks(&self) -> Option<(&[ShadingPicks], &[PixelReservoir<S>])> {
+        (!self.picks.is_empty()).then_some((&self.picks[..], &self.scratch[..]))
     }
 
     /// Ends an iteration: its final reservoirs become the history (when it is kept; otherwise
@@ -297,7 +314,10 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
                 .prepare(w, h, seed, R::SPATIAL_STREAM, params);
             Some(&self.fixed_neighbours)
         };
-        let rays = super::spatial::pass(&frame, pass, fixed, &self.current, &mut out);
+        // Only the last pass hands samples to shading.
+        let last = pass + 1 == params.spatial_passes;
+        let picks: &mut [ShadingPicks] = if last { &mut self.picks } else { &mut [] };
+        let rays = super::spatial::pass(&frame, pass, fixed, &self.current, &mut out, picks);
         self.scratch = std::mem::replace(&mut self.current, out);
         rays
     }
@@ -329,26 +349,39 @@ impl<R: Resampling> ReuseFrame<'_, R> {
     }
 
     /// Fills `out` pixel by pixel: with `reuse(pixel, x, y, domain)` where the pixel has a
-    /// domain and `reuse` combines something (it returns the reservoir and the MIS shadow rays
-    /// traced), with the pixel's `canonical` reservoir otherwise. Returns the rays, summed.
+    /// domain and `reuse` combines something (it returns the reservoir, the MIS shadow rays
+    /// traced and what `extra` keeps for the pixel), with the pixel's `canonical` reservoir (and
+    /// `X::default()`) otherwise. `extra` is empty or one entry per pixel. Returns the rays,
+    /// summed.
     ///
     /// Pixels are visited in tiles of [`REUSE_TILE`]² (bands of that many rows in parallel,
     /// the tiles of a band in turn), so that the neighbours a pixel reads lie in a small window
     /// of the buffers that stays in the cache; every pixel's result depends on its own random
     /// numbers only, so the order changes nothing else.
-    pub fn map_pixels<F>(
+    pub fn map_pixels<X, F>(
         &self,
         canonical: &[PixelReservoir<R::Sample>],
         out: &mut [PixelReservoir<R::Sample>],
+        extra: &mut [X],
         reuse: F,
     ) -> u64
     where
-        F: Fn(usize, u32, u32, &R::Domain) -> Option<(PixelReservoir<R::Sample>, u64)> + Sync,
+        X: Copy + Default + Send,
+        F: Fn(usize, u32, u32, &R::Domain) -> Option<(PixelReservoir<R::Sample>, u64, X)> + Sync,
     {
         let width = self.width as usize;
-        out.par_chunks_mut(width * REUSE_TILE)
+        let band = width * REUSE_TILE;
+        debug_assert!(extra.is_empty() || extra.len() == out.len());
+        // One chunk of `extra` per band, empty ones when it is not kept.
+        let extras: Vec<&mut [X]> = if extra.is_empty() {
+            out.chunks(band).map(|_| <&mut [X]>::default()).collect()
+        } else {
+            extra.chunks_mut(band).collect()
+        };
+        out.par_chunks_mut(band)
+            .zip(extras)
             .enumerate()
-            .map(|(band, rows)| {
+            .map(|(band, (rows, extra))| {
                 let mut rays = 0u64;
                 for x0 in (0..width).step_by(REUSE_TILE) {
                     for (dy, row) in rows.chunks_mut(width).enumerate() {
@@ -356,12 +389,16 @@ impl<R: Resampling> ReuseFrame<'_, R> {
                         for (x, out) in row.iter_mut().enumerate().skip(x0).take(REUSE_TILE) {
                             let pixel = y * width + x;
                             *out = canonical[pixel];
-                            let Some(domain) = &self.domains[pixel] else {
-                                continue;
-                            };
-                            if let Some((r, n)) = reuse(pixel, x as u32, y as u32, domain) {
-                                *out = r;
-                                rays += n;
+                            let mut kept = X::default();
+                            if let Some(domain) = &self.domains[pixel] {
+                                if let Some((r, n, e)) = reuse(pixel, x as u32, y as u32, domain) {
+                                    *out = r;
+                                    rays += n;
+                                    kept = e;
+                                }
+                            }
+                            if let Some(slot) = extra.get_mut(dy * width + x) {
+                                *slot = kept;
                             }
                         }
                     }
@@ -376,9 +413,11 @@ impl<R: Resampling> ReuseFrame<'_, R> {
     pub fn combine(
         &self,
         inputs: &[ReuseInput<'_, R>],
+        shading_samples: u32,
         rng: &mut Rng,
-    ) -> (PixelReservoir<R::Sample>, u64) {
-        let (r, counters) = mis::combine(self.technique, inputs, self.params, rng);
-        (r, counters.shadow_rays)
+    ) -> (PixelReservoir<R::Sample>, u64, ShadingPicks) {
+        let (r, counters, picks) =
+            mis::combine(self.technique, inputs, self.params, shading_samples, rng);
+        (r, counters.shadow_rays, picks)
     }
 }

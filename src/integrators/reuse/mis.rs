@@ -14,7 +14,8 @@
 use crate::sampling::Rng;
 
 use super::{
-    BiasCorrection, PixelReservoir, Resampling, ReuseParams, Shifted, MAX_SPATIAL_SAMPLES,
+    BiasCorrection, PixelReservoir, Resampling, ReuseParams, ShadingPicks, Shifted,
+    MAX_SHADING_SAMPLES, MAX_SPATIAL_SAMPLES,
 };
 
 /// Most inputs one combination takes (the canonical one and up to [`MAX_SPATIAL_SAMPLES`]
@@ -54,6 +55,8 @@ pub(crate) enum MisFault {
     None,
     /// Every neighbour's weight scaled by this factor, so weights no longer sum to one.
     ScaleNeighbours(f32),
+    /// Every sample picked for shading counted once, however many times it was picked.
+    PickedOnce,
 }
 
 /// Lazily evaluated targets `T̃_j(y_i)` of the inputs' samples at the inputs' domains.
@@ -149,13 +152,16 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
 
 /// Combines `inputs` (index 0 canonical) at the canonical domain with the MIS weights of
 /// `params.bias_correction`; the unbiased modes trace visibility inside the targets of the
-/// domains [`Resampling::filtered`] names. Returns the combined reservoir and the rays traced.
+/// domains [`Resampling::filtered`] names. Returns the combined reservoir, the rays traced and,
+/// when `shading_samples` > 1, that many picks among the inputs for shading ([`ShadingPicks`],
+/// `source` the input's index; none without).
 pub fn combine<R: Resampling>(
     technique: &R,
     inputs: &[ReuseInput<'_, R>],
     params: &ReuseParams,
+    shading_samples: u32,
     rng: &mut Rng,
-) -> (PixelReservoir<R::Sample>, MisCounters) {
+) -> (PixelReservoir<R::Sample>, MisCounters, ShadingPicks) {
     debug_assert!(!inputs.is_empty() && inputs.len() <= MAX_INPUTS);
     let n = inputs.len().min(MAX_INPUTS);
     let inputs = &inputs[..n];
@@ -165,6 +171,7 @@ pub fn combine<R: Resampling>(
     let c_total: f32 = inputs.iter().map(|r| r.confidence).sum();
     let mut out = PixelReservoir::default();
     let mut selected = None;
+    let mut weights = [0.0f32; MAX_INPUTS];
     for (i, input) in inputs.iter().enumerate() {
         let r = &input.reservoir.reservoir;
         let mut w = 0.0;
@@ -180,6 +187,9 @@ pub fn combine<R: Resampling>(
                 // w_i = m_i · T_q(shift(y_i)) · |J| · W_i (|J| is inside target_q).
                 w = m * target_q * r.big_w;
             }
+        }
+        if w > 0.0 && t.at_canonical[i].is_some() {
+            weights[i] = w;
         }
         match t.at_canonical[i] {
             Some((y, _)) if w > 0.0 => {
@@ -207,7 +217,61 @@ pub fn combine<R: Resampling>(
     // it is the canonical input's own (already tested) sample.
     out.visible = out.reservoir.big_w > 0.0
         && (t.filtered[0] || (selected == Some(0) && inputs[0].reservoir.visible));
-    (out, t.counters)
+    let mut picks = ShadingPicks::default();
+    if shading_samples > 1 {
+        let w_sum = out.reservoir.w_sum;
+        let n = shading_samples.min(MAX_SHADING_SAMPLES);
+        systematic_picks(&weights[..inputs.len()], n, rng.next_f32(), |i, k| {
+            #[cfg(test)]
+            let k = if params.fault == MisFault::PickedOnce {
+                1
+            } else {
+                k
+            };
+            let target = t.at_canonical[i].map_or(0.0, |(_, target)| target);
+            let weight = k as f32 * w_sum / (n as f32 * target);
+            if !(weight > 0.0 && weight.is_finite()) {
+                return;
+            }
+            let j = picks.count as usize;
+            picks.source[j] = i as u32;
+            picks.weight[j] = weight;
+            picks.visible[j] = t.filtered[0] || (i == 0 && inputs[0].reservoir.visible);
+            picks.count += 1;
+        });
+    }
+    (out, t.counters, picks)
+}
+
+/// Systematic resampling (docs/restir.md §10): `n` picks among the entries of `weights` at the
+/// positions `(u + j) / n` of their normalised running sum, so that entry i is picked
+/// `n w_i / Σw` times on average (⌊·⌋ or ⌈·⌉ times). Calls `pick(i, k)` once for every entry
+/// picked k > 0 times, in order; nothing when no weight is positive.
+pub(crate) fn systematic_picks(weights: &[f32], n: u32, u: f32, mut pick: impl FnMut(usize, u32)) {
+    let total: f64 = weights.iter().map(|&w| w.max(0.0) as f64).sum();
+    if !(total > 0.0 && total.is_finite()) {
+        return;
+    }
+    let u = (u as f64).clamp(0.0, 1.0 - f64::EPSILON);
+    let last = weights.iter().rposition(|&w| w > 0.0).unwrap_or(0);
+    let mut next = 0u32;
+    let mut upper = 0.0f64;
+    for (i, &w) in weights.iter().enumerate() {
+        if w <= 0.0 {
+            continue;
+        }
+        upper += w as f64 / total;
+        let mut k = 0;
+        // Entry i takes the positions below its upper end (the last positive one takes every
+        // position left, which only rounding can leave).
+        while next < n && (i == last || (u + next as f64) / (n as f64) < upper) {
+            k += 1;
+            next += 1;
+        }
+        if k > 0 {
+            pick(i, k);
+        }
+    }
 }
 
 /// The MIS weight `m_i` of input `i` at its own sample, for `mode`.
@@ -578,10 +642,11 @@ mod tests {
                     confidence: confidences[i],
                 })
                 .collect();
-            let (out, _) = combine(
+            let (out, _, _) = combine(
                 technique,
                 &inputs,
                 &ReuseParams::for_weights(mode),
+                1,
                 &mut rng,
             );
             let f = out
@@ -627,6 +692,57 @@ mod tests {
                 "{mode} without the Jacobian: off by only {:+.3}% (z = {z:.2}), not caught",
                 100.0 * rel
             );
+        }
+    }
+
+    /// Systematic resampling picks entry i `n w_i / Σw` times on average over the coin (the
+    /// mean taken exactly over a fine grid of coins), ⌊·⌋ or ⌈·⌉ times for every coin, `n` picks
+    /// in all; zero weights are never picked. Random weight vectors with zeros and dominant
+    /// entries.
+    #[test]
+    fn systematic_picks_have_the_expected_multiplicities() {
+        let mut rng = Rng::for_key(5, &[17]);
+        const COINS: usize = 20_000;
+        for case in 0..200 {
+            let len = 1 + rng.next_below(MAX_INPUTS as u32) as usize;
+            let weights: Vec<f32> = (0..len)
+                .map(|_| match rng.next_below(4) {
+                    0 => 0.0,
+                    1 => 50.0 * rng.next_f32(),
+                    _ => rng.next_f32(),
+                })
+                .collect();
+            let total: f64 = weights.iter().map(|&w| w as f64).sum();
+            let n = 1 + rng.next_below(MAX_SHADING_SAMPLES);
+            let mut mean = vec![0.0f64; len];
+            for c in 0..COINS {
+                let u = (c as f32 + 0.5) / COINS as f32;
+                let mut picked = 0;
+                systematic_picks(&weights, n, u, |i, k| {
+                    let expected = n as f64 * weights[i] as f64 / total;
+                    assert!(
+                        (k as f64) >= expected.floor() - 1e-6
+                            && (k as f64) <= expected.ceil() + 1e-6,
+                        "case {case}: entry {i} picked {k} times, expected {expected}"
+                    );
+                    mean[i] += k as f64 / COINS as f64;
+                    picked += k;
+                });
+                if total > 0.0 {
+                    assert_eq!(picked, n, "case {case}: {picked} picks of {n}");
+                }
+            }
+            for (i, &m) in mean.iter().enumerate() {
+                let expected = if total > 0.0 {
+                    n as f64 * weights[i] as f64 / total
+                } else {
+                    0.0
+                };
+                assert!(
+                    (m - expected).abs() < 2e-3,
+                    "case {case}: entry {i} of {weights:?} picked {m} times on average, expected {expected}"
+                );
+            }
         }
     }
 }

@@ -100,6 +100,9 @@ pub struct ReuseParams {
     pub depth_threshold: f32,
     /// MIS weights of reuse.
     pub bias_correction: BiasCorrection,
+    /// Samples the last spatial pass hands to shading per pixel ([`ShadingPicks`]); 1 shades
+    /// the reservoir's sample alone.
+    pub shading_samples: u32,
     /// A test-only corruption of the MIS weights (the negative control of the unbiasedness
     /// tests).
     #[cfg(test)]
@@ -133,6 +136,12 @@ impl ReuseParams {
                 self.depth_threshold
             ));
         }
+        if !(1..=MAX_SHADING_SAMPLES).contains(&self.shading_samples) {
+            return Err(format!(
+                "shading samples {} outside 1..={MAX_SHADING_SAMPLES}",
+                self.shading_samples
+            ));
+        }
         Ok(())
     }
 }
@@ -150,6 +159,7 @@ impl ReuseParams {
             normal_threshold: 0.9,
             depth_threshold: 0.1,
             bias_correction,
+            shading_samples: 1,
             fault: mis::MisFault::None,
         }
     }
@@ -183,6 +193,28 @@ impl<S: Copy> PixelReservoir<S> {
     pub fn is_usable(&self) -> bool {
         self.reservoir.y.is_some() && self.reservoir.big_w > 0.0
     }
+}
+
+/// Most samples one combination hands to shading ([`ReuseParams::shading_samples`]).
+pub const MAX_SHADING_SAMPLES: u32 = 4;
+
+/// The samples a pixel's last combination hands to shading besides its reservoir (docs/restir.md
+/// §10): `count` picks among the combination's inputs by systematic resampling of their
+/// resampling weights `w_i`, pick j with the weight `k_j · Σw / (n · T_q(y_j))` (input picked
+/// `k_j` times of `n`), so that `Σ_j weight_j · f_q(y_j)` is an unbiased estimate of the
+/// integral whatever the picks (§10 gives the argument). `count == 0`: shade the reservoir.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ShadingPicks {
+    /// How many entries are used.
+    pub count: u8,
+    /// Where each picked sample is: the pixel whose reservoir in the last pass's input holds
+    /// it (its shift into this pixel's domain is the sample shaded).
+    pub source: [u32; MAX_SHADING_SAMPLES as usize],
+    /// Its weight, `k_j · Σw / (n · T_q(y_j))`.
+    pub weight: [f32; MAX_SHADING_SAMPLES as usize],
+    /// Whether its visibility from this pixel is already known (the combination's target
+    /// included it, or it is this pixel's own tested sample).
+    pub visible: [bool; MAX_SHADING_SAMPLES as usize],
 }
 
 /// A sample shifted into a domain: `shift_{i→j}(y_i)` with its target and Jacobian.

@@ -17,7 +17,7 @@ use crate::sampling::Rng;
 
 use super::frame::ReuseFrame;
 use super::mis::{ReuseInput, MAX_INPUTS};
-use super::{PixelReservoir, Resampling, ReuseParams, MAX_SPATIAL_SAMPLES};
+use super::{PixelReservoir, Resampling, ReuseParams, ShadingPicks, MAX_SPATIAL_SAMPLES};
 
 /// Spatial pass `pass` over the image: `out[p]` is `input[p]` (the canonical input) combined
 /// with the reservoirs of up to `spatial_samples` similar neighbours in `input` (ping-pong: only
@@ -28,10 +28,16 @@ pub fn pass<R: Resampling>(
     fixed: Option<&FixedNeighbours>,
     input: &[PixelReservoir<R::Sample>],
     out: &mut [PixelReservoir<R::Sample>],
+    picks: &mut [ShadingPicks],
 ) -> u64 {
     let params = frame.params;
     let (w, h) = (frame.width, frame.height());
-    frame.map_pixels(input, out, |pixel, x, y, domain| {
+    let shading_samples = if picks.is_empty() {
+        1
+    } else {
+        params.shading_samples
+    };
+    frame.map_pixels(input, out, picks, |pixel, x, y, domain| {
         let keys = [
             pixel as u64,
             frame.iteration as u64,
@@ -64,6 +70,7 @@ pub fn pass<R: Resampling>(
             confidence: canonical.reservoir.m,
         };
         let mut inputs = [first; MAX_INPUTS];
+        let mut sources = [pixel as u32; MAX_INPUTS];
         let mut n = 1;
         for &index in &chosen[..count] {
             if let Some(d) = &frame.domains[index as usize] {
@@ -73,10 +80,16 @@ pub fn pass<R: Resampling>(
                     domain: d,
                     confidence: r.reservoir.m,
                 };
+                sources[n] = index;
                 n += 1;
             }
         }
-        Some(frame.combine(&inputs[..n], &mut rng))
+        let (r, rays, mut picks) = frame.combine(&inputs[..n], shading_samples, &mut rng);
+        // Input indices to the pixels whose reservoirs hold the picks.
+        for source in &mut picks.source[..picks.count as usize] {
+            *source = sources[*source as usize];
+        }
+        Some((r, rays, picks))
     })
 }
 

@@ -42,7 +42,7 @@ pub fn pass<R: Resampling>(
         .camera
         .world_from_camera
         .transform_point3(Vec3::ZERO);
-    frame.map_pixels(current, out, |pixel, x, y, domain| {
+    frame.map_pixels(current, out, &mut [] as &mut [()], |pixel, x, y, domain| {
         let texel = &frame.gbuffer[pixel];
         let pp = reproject(UVec2::new(x, y), history.camera, camera, texel.p, w, h)?;
         let prev_index = (pp.y * w + pp.x) as usize;
@@ -74,7 +74,8 @@ pub fn pass<R: Resampling>(
             },
         ];
         let keys = [pixel as u64, frame.iteration as u64, R::TEMPORAL_STREAM];
-        Some(frame.combine(&inputs, &mut Rng::for_key(frame.seed, &keys)))
+        let (r, rays, _) = frame.combine(&inputs, 1, &mut Rng::for_key(frame.seed, &keys));
+        Some((r, rays, ()))
     })
 }
 
