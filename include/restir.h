@@ -188,7 +188,8 @@ typedef struct restir_di_settings {
   uint32_t spatial_passes;
   // A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
   uint32_t bias_correction;
-  // Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`). Default 0.
+  // Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`, and
+  // `shading_samples` 1 with spatial reuse). Default 0.
   uint32_t visibility_cache;
   // Draw light candidates from tiles of light points presampled each iteration. 1 needs
   // RESTIR_LIGHT_SAMPLER_POWER or RESTIR_LIGHT_SAMPLER_UNIFORM: tiles cannot draw from the
@@ -225,6 +226,10 @@ typedef struct restir_gi_settings {
   uint32_t spatial_passes;
   // A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
   uint32_t bias_correction;
+  // Samples the last spatial pass picks among the reservoirs it combined for shading, 1 to
+  // 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 2: a caller
+  // whose `struct_size` ends before it gets the default.)
+  uint32_t shading_samples;
 } restir_gi_settings;
 
 // Render settings. Fill with `restir_render_settings_init(&s, sizeof s)`, then change fields.

@@ -221,6 +221,9 @@ settings_args! { GiArgs for RestirGiSettings {
     gi_radius => radius: f32,
     /// ReSTIR GI: spatial reuse passes.
     gi_spatial_passes => spatial_passes: u32,
+    /// ReSTIR GI: samples the last spatial pass picks among its inputs for shading (1 to 4;
+    /// 1 shades the reservoir's sample alone).
+    gi_shading_samples => shading_samples: u32,
     /// ReSTIR GI: MIS weights of reuse: none, talbot or pairwise.
     gi_bias_correction => bias_correction: integrators::BiasCorrection,
 }}

@@ -482,19 +482,13 @@ pub fn describe_restir(r: &RestirDiSettings) -> String {
         } else {
             "temporal reuse off".to_string()
         },
-        match r.spatial_passes {
-            0 => "spatial reuse off".to_string(),
-            n => format!(
-                "{n} spatial pass{} of {} neighbours in {} px",
-                if n == 1 { "" } else { "es" },
-                r.spatial_samples,
-                r.radius
-            ),
-        },
+        describe_spatial(
+            r.spatial_passes,
+            r.spatial_samples,
+            r.radius,
+            r.shading_samples,
+        ),
     ];
-    if r.shading_samples > 1 && r.spatial_passes > 0 && r.spatial_samples > 0 {
-        parts.push(format!("{} shading samples", r.shading_samples));
-    }
     if r.visibility_cache {
         parts.push("visibility cache on".to_string());
     }
@@ -510,6 +504,22 @@ pub fn describe_restir(r: &RestirDiSettings) -> String {
         )
     });
     parts.join(", ")
+}
+
+/// Spatial reuse in words: its passes, neighbours and radius, and the samples it hands to
+/// shading when more than one.
+pub(crate) fn describe_spatial(passes: u32, samples: u32, radius: f32, shading: u32) -> String {
+    if passes == 0 || samples == 0 {
+        return "spatial reuse off".to_string();
+    }
+    let mut s = format!(
+        "{passes} spatial pass{} of {samples} neighbours in {radius} px",
+        if passes == 1 { "" } else { "es" },
+    );
+    if shading > 1 {
+        s += &format!(", {shading} shading samples");
+    }
+    s
 }
 
 /// `all` for 0 threads (every core), else the count.

@@ -69,7 +69,8 @@ pub struct restir_di_settings {
     pub spatial_passes: u32,
     /// A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
     pub bias_correction: u32,
-    /// Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`). Default 0.
+    /// Reuse the shadow-ray results of unchanged samples (biased; needs `temporal`, and
+    /// `shading_samples` 1 with spatial reuse). Default 0.
     pub visibility_cache: u32,
     /// Draw light candidates from tiles of light points presampled each iteration. 1 needs
     /// RESTIR_LIGHT_SAMPLER_POWER or RESTIR_LIGHT_SAMPLER_UNIFORM: tiles cannot draw from the
@@ -113,7 +114,14 @@ pub struct restir_gi_settings {
     pub spatial_passes: u32,
     /// A `restir_bias_correction` value. Default RESTIR_BIAS_CORRECTION_PAIRWISE.
     pub bias_correction: u32,
+    /// Samples the last spatial pass picks among the reservoirs it combined for shading, 1 to
+    /// 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 2: a caller
+    /// whose `struct_size` ends before it gets the default.)
+    pub shading_samples: u32,
 }
+
+/// The size of the first version of `restir_gi_settings`, which ends after `bias_correction`.
+const GI_V1_SIZE: usize = std::mem::offset_of!(restir_gi_settings, shading_samples);
 
 fn bias_correction_code(b: BiasCorrection) -> u32 {
     (match b {
@@ -196,7 +204,7 @@ impl Versioned for restir_di_settings {
 
 impl Versioned for restir_gi_settings {
     const NAME: &'static str = "restir_gi_settings";
-    const SIZES: &'static [usize] = &[std::mem::size_of::<restir_gi_settings>()];
+    const SIZES: &'static [usize] = &[GI_V1_SIZE, std::mem::size_of::<restir_gi_settings>()];
 
     fn defaults() -> Self {
         let d = RestirGiSettings::default();
@@ -208,6 +216,7 @@ impl Versioned for restir_gi_settings {
             radius: d.radius,
             spatial_passes: d.spatial_passes,
             bias_correction: bias_correction_code(d.bias_correction),
+            shading_samples: d.shading_samples,
         }
     }
 }
@@ -292,6 +301,7 @@ pub(super) fn gi_settings(
                 radius: o.radius,
                 spatial_passes: o.spatial_passes,
                 bias_correction: bias_correction(o.bias_correction, &what("bias_correction"))?,
+                shading_samples: o.shading_samples,
                 ..base
             }
         }

@@ -7,7 +7,7 @@ use restir::integrators::{RestirGiSettings, RestirSettings};
 use super::{GiBenchSettings, GiMethod, GiSceneResult};
 use crate::bench::measure::{MethodResult, GI_PASSES, PASSES};
 use crate::bench::report::{
-    describe_restir, format_number, format_ratio, threads_in_words, MachineInfo,
+    describe_restir, describe_spatial, format_number, format_ratio, threads_in_words, MachineInfo,
 };
 
 /// A finished GI benchmark.
@@ -264,15 +264,12 @@ pub fn describe_gi(g: &RestirGiSettings) -> String {
         } else {
             "temporal reuse off".to_string()
         },
-        match g.spatial_passes {
-            0 => "spatial reuse off".to_string(),
-            n => format!(
-                "{n} spatial pass{} of {} neighbours in {} px",
-                if n == 1 { "" } else { "es" },
-                g.spatial_samples,
-                g.radius
-            ),
-        },
+        describe_spatial(
+            g.spatial_passes,
+            g.spatial_samples,
+            g.radius,
+            g.shading_samples,
+        ),
         format!("{} bias correction", g.bias_correction),
     ];
     if (g.normal_threshold, g.depth_threshold) != (d.normal_threshold, d.depth_threshold) {
@@ -487,9 +484,10 @@ mod tests {
     #[test]
     fn markdown_states_machine_scenes_and_settings() {
         let md = fake_report().to_markdown();
+        let d = RestirGiSettings::default();
         let gi_defaults_end = format!(
-            "in {} px, pairwise bias correction.",
-            RestirGiSettings::default().radius
+            "in {} px, {} shading samples, pairwise bias correction.",
+            d.radius, d.shading_samples
         );
         for needle in [
             "# ReSTIR GI benchmark: test-cpu-2c",
@@ -501,7 +499,7 @@ mod tests {
             "4x4, max depth 5, 3 s per method",
             "paths of up to 5 bounces",
             "bounces. The \"restir\" row uses: DI: 2 light and 1 BSDF candidates (4 BSDF at glossy hits)",
-            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, talbot bias correction.",
+            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, 3 shading samples, talbot bias correction.",
             "\"restir, defaults\" uses the library defaults: DI:",
             gi_defaults_end.as_str(),
             "## Reference",

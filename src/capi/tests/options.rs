@@ -202,6 +202,11 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
             bias(d.bias_correction),
         ),
         (
+            "restir_gi_settings",
+            "shading_samples",
+            d.shading_samples.to_string(),
+        ),
+        (
             "restir_material",
             "alpha_cutoff",
             crate::materials::AlphaMode::DEFAULT_CUTOFF.to_string(),
@@ -282,6 +287,22 @@ fn a_second_version_di_struct_gets_the_shading_samples_it_can_use() {
     }
 }
 
+/// A caller of the first GI version (its `struct_size` ends after `bias_correction`) gets the
+/// default shading samples.
+#[test]
+fn a_first_version_gi_struct_gets_the_shading_samples_default() {
+    let mut o = gi_defaults();
+    o.struct_size = std::mem::offset_of!(restir_gi_settings, shading_samples) as u32;
+    o.shading_samples = 1;
+    // SAFETY: `o` is a whole struct, so its first `struct_size` bytes are readable.
+    let read = unsafe { crate::capi::read_sized(&o) }.expect("version 1 is a version");
+    let s = gi_settings(Some(&read), 8, None).expect("valid");
+    assert_eq!(
+        s.shading_samples,
+        RestirGiSettings::default().shading_samples
+    );
+}
+
 #[test]
 fn every_restir_option_reaches_the_settings() {
     let ls = LightSamplerKind::Power;
@@ -358,7 +379,7 @@ fn every_restir_option_reaches_the_settings() {
     }
     type GiChange = fn(&mut restir_gi_settings);
     type GiExpect = fn(&RestirGiSettings) -> bool;
-    let gi_cases: [(&str, GiChange, GiExpect); 6] = [
+    let gi_cases: [(&str, GiChange, GiExpect); 7] = [
         ("temporal", |o| o.temporal = 0, |s| !s.temporal),
         ("m_cap", |o| o.m_cap = 2.0, |s| s.m_cap == 2.0),
         (
@@ -376,6 +397,11 @@ fn every_restir_option_reaches_the_settings() {
             "bias_correction",
             |o| o.bias_correction = restir_bias_correction::RESTIR_BIAS_CORRECTION_NONE as u32,
             |s| s.bias_correction == BiasCorrection::None,
+        ),
+        (
+            "shading_samples",
+            |o| o.shading_samples = 1,
+            |s| s.shading_samples == 1,
         ),
     ];
     for (field, change, expect) in gi_cases {

@@ -253,7 +253,7 @@ impl RestirDiSettings {
         if self.visibility_cache && !self.temporal {
             return bad("the visibility cache serves the samples temporal reuse keeps: it needs temporal reuse".into());
         }
-        if self.visibility_cache && self.shading_samples > 1 {
+        if self.visibility_cache && self.reuse_params().picks_for_shading() {
             return bad("the visibility cache keeps the visibility of one shaded sample per pixel: use it with --shading-samples 1".into());
         }
         if self.visibility_cache_max_offset < 0.0 || self.visibility_cache_max_offset.is_nan() {

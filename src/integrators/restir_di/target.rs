@@ -164,9 +164,13 @@ impl<'a> Balance<'a> {
         emission: Option<&TriangleEmission>,
         c: &Contribution,
     ) -> (f32, f32) {
-        let p_light = self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y);
         let p_bsdf = domain.pdf_bsdf_area(world, y, emission, c);
-        (self.m_l * p_light, self.m_b * p_bsdf)
+        (self.light_density(world, y), self.m_b * p_bsdf)
+    }
+
+    /// `M_l p_light(y)`, in the point's measure.
+    fn light_density(&self, world: &World, y: &LightPoint) -> f32 {
+        self.m_l * (self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y))
     }
 
     /// The light strategy's weight `m_l(y) = M_l p_light / (M_l p_light + M_b p_bsdf)` at the
@@ -182,7 +186,7 @@ impl<'a> Balance<'a> {
     ) -> f32 {
         let bsdf = self.m_b * domain.pdf_bsdf_area(world, y, emission, c);
         if bsdf > 0.0 {
-            let light = self.m_l * (self.sampler.pmf(self.ctx, y.light) * world.lights.pdf_area(y));
+            let light = self.light_density(world, y);
             light / (light + bsdf)
         } else {
             1.0

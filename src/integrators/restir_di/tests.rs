@@ -264,14 +264,11 @@ fn unbiased_configs() -> Vec<(String, RestirDiSettings, u32)> {
         2 * ITERATIONS,
     ));
     out.push((
-        format!(
-            "pairwise, {MAX_SHADING_SAMPLES} shading samples, 2 passes, visibility reuse, radius 3"
-        ),
+        format!("pairwise, {MAX_SHADING_SAMPLES} shading samples, 2 passes, radius 3"),
         RestirDiSettings {
             radius: 3.0,
             shading_samples: MAX_SHADING_SAMPLES,
             spatial_passes: 2,
-            visibility_reuse: true,
             ..RestirDiSettings::default()
         },
         2 * ITERATIONS,

@@ -174,6 +174,7 @@ impl<'w> RestirGi<'w> {
             surfaces.width(),
             &surfaces.current.domains,
             &self.reservoirs.current,
+            self.reservoirs.shading_picks(),
             indirect,
         );
         self.stats.shading_rays += rays;

@@ -35,6 +35,10 @@ pub struct RestirGiSettings {
     pub radius: f32,
     /// Spatial passes (ping-pong).
     pub spatial_passes: u32,
+    /// Samples the last spatial pass picks among the reservoirs it combined for shading (1 to
+    /// [`MAX_SHADING_SAMPLES`](crate::integrators::reuse::MAX_SHADING_SAMPLES); 1 shades the
+    /// reservoir's sample alone; docs/restir.md §10).
+    pub shading_samples: u32,
     /// Smallest cosine between a neighbour's shading normal and this pixel's.
     pub normal_threshold: f32,
     /// Largest relative depth difference of a neighbour.
@@ -66,6 +70,13 @@ impl Default for RestirGiSettings {
             spatial_samples: 5,
             radius: 10.0,
             spatial_passes: 2,
+            // Three picks, as DI's: their reconnections were traced by the MIS weights, so they
+            // cost a BSDF evaluation each. `restir` at 320x180, 8 s, seeds 1 / 2, relMSE against
+            // 4096-spp references (1 and 3 picks): the default scene 1.20e-2 / 1.49e-2 and
+            // 1.05e-2 / 1.08e-2; the window room 2.07e-2 / 2.30e-2 and 2.34e-2 / 2.37e-2, equal
+            // per iteration there (20 iterations: 2.56e-2 / 2.39e-2 and 2.53e-2 / 2.37e-2) for
+            // 7 ms more shading per iteration of 330.
+            shading_samples: 3,
             // The DI similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
             depth_threshold: 0.1,
@@ -101,8 +112,7 @@ impl RestirGiSettings {
             normal_threshold: self.normal_threshold,
             depth_threshold: self.depth_threshold,
             bias_correction: self.bias_correction,
-            // GI shades its reservoir's sample alone (several picks are ReSTIR DI's so far).
-            shading_samples: 1,
+            shading_samples: self.shading_samples,
             #[cfg(test)]
             fault: crate::integrators::reuse::mis::MisFault::None,
         }

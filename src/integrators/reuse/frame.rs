@@ -231,14 +231,13 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
             rays += self.temporal_pass(surfaces, technique, params, view, iteration);
         }
         clock.lap(seconds.0);
-        let spatial = params.spatial_samples > 0 && params.spatial_passes > 0;
         let pixels = self.current.len();
-        if spatial && params.shading_samples > 1 {
+        if params.picks_for_shading() {
             self.picks.resize(pixels, ShadingPicks::default());
         } else {
             self.picks = Vec::new();
         }
-        if spatial {
+        if params.spatial_samples > 0 {
             for pass in 0..params.spatial_passes {
                 rays += self.spatial_pass(surfaces, technique, params, view.seed, iteration, pass);
             }
@@ -263,7 +262,7 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
 
     /// Stage 4: temporal reuse of the previous iteration's final reservoirs into the current
     /// ones (nothing before the first iteration). Returns the MIS shadow rays traced.
-    pub fn temporal_pass<R: Resampling<Sample = S>>(
+    fn temporal_pass<R: Resampling<Sample = S>>(
         &mut self,
         surfaces: &Surfaces<R::Domain>,
         technique: &R,
@@ -292,7 +291,7 @@ impl<S: Copy + Send + Sync> Reservoirs<S> {
 
     /// Stage 5: spatial pass `pass` from the current reservoirs into new ones (ping-pong).
     /// Returns the MIS shadow rays traced.
-    pub fn spatial_pass<R: Resampling<Sample = S>>(
+    fn spatial_pass<R: Resampling<Sample = S>>(
         &mut self,
         surfaces: &Surfaces<R::Domain>,
         technique: &R,
@@ -371,7 +370,10 @@ impl<R: Resampling> ReuseFrame<'_, R> {
     {
         let width = self.width as usize;
         let band = width * REUSE_TILE;
-        debug_assert!(extra.is_empty() || extra.len() == out.len());
+        assert!(
+            extra.is_empty() || extra.len() == out.len(),
+            "one extra entry per pixel or none"
+        );
         // One chunk of `extra` per band, empty ones when it is not kept.
         let extras: Vec<&mut [X]> = if extra.is_empty() {
             out.chunks(band).map(|_| <&mut [X]>::default()).collect()

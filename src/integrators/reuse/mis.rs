@@ -188,7 +188,7 @@ pub fn combine<R: Resampling>(
                 w = m * target_q * r.big_w;
             }
         }
-        if w > 0.0 && t.at_canonical[i].is_some() {
+        if w > 0.0 && w.is_finite() && t.at_canonical[i].is_some() {
             weights[i] = w;
         }
         match t.at_canonical[i] {
@@ -218,6 +218,7 @@ pub fn combine<R: Resampling>(
     out.visible = out.reservoir.big_w > 0.0
         && (t.filtered[0] || (selected == Some(0) && inputs[0].reservoir.visible));
     let mut picks = ShadingPicks::default();
+    let mut overflow = false;
     if shading_samples > 1 {
         let w_sum = out.reservoir.w_sum;
         let n = shading_samples.min(MAX_SHADING_SAMPLES);
@@ -231,6 +232,8 @@ pub fn combine<R: Resampling>(
             let target = t.at_canonical[i].map_or(0.0, |(_, target)| target);
             let weight = k as f32 * w_sum / (n as f32 * target);
             if !(weight > 0.0 && weight.is_finite()) {
+                // A weight that overflows: no picks, the reservoir's sample is shaded instead.
+                overflow = true;
                 return;
             }
             let j = picks.count as usize;
@@ -239,6 +242,9 @@ pub fn combine<R: Resampling>(
             picks.visible[j] = t.filtered[0] || (i == 0 && inputs[0].reservoir.visible);
             picks.count += 1;
         });
+    }
+    if overflow {
+        picks = ShadingPicks::default();
     }
     (out, t.counters, picks)
 }

@@ -110,6 +110,12 @@ pub struct ReuseParams {
 }
 
 impl ReuseParams {
+    /// Whether the last spatial pass hands more than its reservoir's sample to shading: spatial
+    /// reuse runs and `shading_samples` > 1 (without spatial reuse there is nothing to pick).
+    pub fn picks_for_shading(&self) -> bool {
+        self.spatial_samples > 0 && self.spatial_passes > 0 && self.shading_samples > 1
+    }
+
     /// Checks the ranges of the settings (a message naming the bad one).
     pub fn validate(&self) -> Result<(), String> {
         if self.spatial_samples > MAX_SPATIAL_SAMPLES {
@@ -208,7 +214,8 @@ pub struct ShadingPicks {
     /// How many entries are used.
     pub count: u8,
     /// Where each picked sample is: the pixel whose reservoir in the last pass's input holds
-    /// it (its shift into this pixel's domain is the sample shaded).
+    /// it. Both shifts keep the sample itself (DI's light point, GI's sample point), so shading
+    /// evaluates that sample's integrand at this pixel's domain.
     pub source: [u32; MAX_SHADING_SAMPLES as usize],
     /// Its weight, `k_j · Σw / (n · T_q(y_j))`.
     pub weight: [f32; MAX_SHADING_SAMPLES as usize],
