@@ -182,12 +182,9 @@ impl FixedNeighbours {
             if index == NONE {
                 break;
             }
-            let n = &keys[index as usize];
-            if similar(
+            if similar_neighbour(
                 center,
-                n,
-                n.depth,
-                center.depth,
+                &keys[index as usize],
                 params.normal_threshold,
                 params.depth_threshold,
             ) {
@@ -197,6 +194,12 @@ impl FixedNeighbours {
         }
         (out, count)
     }
+}
+
+/// Whether the neighbour of key `n` is similar to the pixel of key `center` in the same
+/// iteration (depths compared directly: the same camera sees both).
+fn similar_neighbour(center: &SimilarityKey, n: &SimilarityKey, normal: f32, depth: f32) -> bool {
+    similar(center, n, n.depth, center.depth, normal, depth)
 }
 
 /// The stream of a pixel's neighbour offsets when temporal reuse is off: keyed by the pixel,
@@ -250,12 +253,9 @@ pub fn choose_neighbours(
         if out[..count].contains(&index) {
             continue;
         }
-        let n = &keys[index as usize];
-        if similar(
+        if similar_neighbour(
             center,
-            n,
-            n.depth,
-            center.depth,
+            &keys[index as usize],
             normal_threshold,
             depth_threshold,
         ) {
