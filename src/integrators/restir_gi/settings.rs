@@ -75,7 +75,8 @@ impl Default for RestirGiSettings {
             // 4096-spp references (1 and 3 picks): the default scene 1.20e-2 / 1.49e-2 and
             // 1.05e-2 / 1.08e-2; the window room 2.07e-2 / 2.30e-2 and 2.34e-2 / 2.37e-2, equal
             // per iteration there (20 iterations: 2.56e-2 / 2.39e-2 and 2.53e-2 / 2.37e-2) for
-            // 7 ms more shading per iteration of 330.
+            // 7 ms more shading per iteration of 330. Not used to choose it: the Cornell box at
+            // 320x180, 4 s, against a 1024-spp reference, 8.26e-4 / 8.34e-4 and 5.80e-4 / 6.05e-4.
             shading_samples: 3,
             // The DI similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
