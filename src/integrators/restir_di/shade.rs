@@ -173,20 +173,17 @@ fn picked_samples(
     counters: &mut VisibilityCounters,
 ) -> Vec3 {
     let mut l = Vec3::ZERO;
-    for j in 0..picks.count as usize {
-        let Some(y) = sources[picks.source[j] as usize].reservoir.y else {
-            continue;
-        };
+    for (y, weight, visible) in picks.samples(sources) {
         let Some(c) = domain.contribution_of(world, &y.point, y.emission.as_ref()) else {
             continue;
         };
-        if !picks.visible[j] {
+        if !visible {
             counters.rays += 1;
             if !domain.visible(world, &y.point, &c) {
                 continue;
             }
         }
-        l += c.f * picks.weight[j] * light_weight(world, domain, &y, &c, mis);
+        l += c.f * weight * light_weight(world, domain, &y, &c, mis);
     }
     l
 }

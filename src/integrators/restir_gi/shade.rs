@@ -80,20 +80,17 @@ fn shade_picks(
         return (Vec3::ZERO, 0);
     };
     let (mut l, mut rays) = (Vec3::ZERO, 0);
-    for j in 0..picks.count as usize {
-        let Some(y) = sources[picks.source[j] as usize].sample() else {
-            continue;
-        };
+    for (y, weight, visible) in picks.samples(sources) {
         let Some(f) = y.contribution_at(domain) else {
             continue;
         };
-        if !picks.visible[j] {
+        if !visible {
             rays += 1;
             if !world.visible(domain.p, domain.ng, y.p, y.ng) {
                 continue;
             }
         }
-        let c = f * picks.weight[j];
+        let c = f * weight;
         if c.is_finite() {
             l += c;
         }

@@ -224,6 +224,21 @@ pub struct ShadingPicks {
     pub visible: [bool; MAX_SHADING_SAMPLES as usize],
 }
 
+impl ShadingPicks {
+    /// The picked samples with their weights and whether their visibility is known, read from
+    /// `sources` (the last pass's input reservoirs; picks whose reservoir holds no sample are
+    /// skipped).
+    pub fn samples<'a, S: Copy>(
+        &'a self,
+        sources: &'a [PixelReservoir<S>],
+    ) -> impl Iterator<Item = (S, f32, bool)> + 'a {
+        (0..self.count as usize).filter_map(move |j| {
+            let y = sources[self.source[j] as usize].sample()?;
+            Some((y, self.weight[j], self.visible[j]))
+        })
+    }
+}
+
 /// A sample shifted into a domain: `shift_{i→j}(y_i)` with its target and Jacobian.
 #[derive(Clone, Copy, Debug)]
 pub struct Shifted<S, E> {
