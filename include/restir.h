@@ -230,6 +230,10 @@ typedef struct restir_gi_settings {
   // 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 2: a caller
   // whose `struct_size` ends before it gets the default.)
   uint32_t shading_samples;
+  // Paths continued from a glossy sample point (GGX α below 0.2), whose mean is its light,
+  // 1 to 16. Default 4. (Appended in version 3: a caller whose `struct_size` ends before it
+  // gets the default.)
+  uint32_t glossy_paths;
 } restir_gi_settings;
 
 // Render settings. Fill with `restir_render_settings_init(&s, sizeof s)`, then change fields.

@@ -118,10 +118,16 @@ pub struct restir_gi_settings {
     /// 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 2: a caller
     /// whose `struct_size` ends before it gets the default.)
     pub shading_samples: u32,
+    /// Paths continued from a glossy sample point (GGX α below 0.2), whose mean is its light,
+    /// 1 to 16. Default 4. (Appended in version 3: a caller whose `struct_size` ends before it
+    /// gets the default.)
+    pub glossy_paths: u32,
 }
 
 /// The size of the first version of `restir_gi_settings`, which ends after `bias_correction`.
 const GI_V1_SIZE: usize = std::mem::offset_of!(restir_gi_settings, shading_samples);
+/// The size of its second version, which ends after `shading_samples`.
+const GI_V2_SIZE: usize = std::mem::offset_of!(restir_gi_settings, glossy_paths);
 
 fn bias_correction_code(b: BiasCorrection) -> u32 {
     (match b {
@@ -204,7 +210,11 @@ impl Versioned for restir_di_settings {
 
 impl Versioned for restir_gi_settings {
     const NAME: &'static str = "restir_gi_settings";
-    const SIZES: &'static [usize] = &[GI_V1_SIZE, std::mem::size_of::<restir_gi_settings>()];
+    const SIZES: &'static [usize] = &[
+        GI_V1_SIZE,
+        GI_V2_SIZE,
+        std::mem::size_of::<restir_gi_settings>(),
+    ];
 
     fn defaults() -> Self {
         let d = RestirGiSettings::default();
@@ -217,6 +227,7 @@ impl Versioned for restir_gi_settings {
             spatial_passes: d.spatial_passes,
             bias_correction: bias_correction_code(d.bias_correction),
             shading_samples: d.shading_samples,
+            glossy_paths: d.glossy_paths,
         }
     }
 }
@@ -302,6 +313,7 @@ pub(super) fn gi_settings(
                 spatial_passes: o.spatial_passes,
                 bias_correction: bias_correction(o.bias_correction, &what("bias_correction"))?,
                 shading_samples: o.shading_samples,
+                glossy_paths: o.glossy_paths,
                 ..base
             }
         }

@@ -253,7 +253,7 @@ impl GiBenchReport {
 }
 
 /// The ReSTIR GI settings of `g` that shape the benchmark rows, in words: temporal reuse and
-/// its M cap, spatial reuse, the bias correction, and the similarity thresholds, Russian
+/// its M cap, spatial reuse, the bias correction, the paths per glossy sample point, and the similarity thresholds, Russian
 /// roulette start and light sampler when they are not the defaults. Not the max depth (the
 /// benchmark's).
 pub fn describe_gi(g: &RestirGiSettings) -> String {
@@ -271,6 +271,7 @@ pub fn describe_gi(g: &RestirGiSettings) -> String {
             g.shading_samples,
         ),
         format!("{} bias correction", g.bias_correction),
+        format!("{} paths per glossy sample point", g.glossy_paths),
     ];
     if (g.normal_threshold, g.depth_threshold) != (d.normal_threshold, d.depth_threshold) {
         parts.push(format!(
@@ -486,8 +487,8 @@ mod tests {
         let md = fake_report().to_markdown();
         let d = RestirGiSettings::default();
         let gi_defaults_end = format!(
-            "in {} px, {} shading samples, pairwise bias correction.",
-            d.radius, d.shading_samples
+            "in {} px, {} shading samples, pairwise bias correction, {} paths per glossy sample point.",
+            d.radius, d.shading_samples, d.glossy_paths
         );
         for needle in [
             "# ReSTIR GI benchmark: test-cpu-2c",
@@ -499,7 +500,7 @@ mod tests {
             "4x4, max depth 5, 3 s per method",
             "paths of up to 5 bounces",
             "bounces. The \"restir\" row uses: DI: 2 light and 1 BSDF candidates (4 BSDF at glossy hits)",
-            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, 3 shading samples, talbot bias correction.",
+            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, 3 shading samples, talbot bias correction, 4 paths per glossy sample point.",
             "\"restir, defaults\" uses the library defaults: DI:",
             gi_defaults_end.as_str(),
             "## Reference",
@@ -524,7 +525,7 @@ mod tests {
         };
         assert_eq!(
             describe_gi(&g),
-            "temporal reuse off, spatial reuse off, pairwise bias correction, normal threshold 0.5, depth threshold 0.1"
+            "temporal reuse off, spatial reuse off, pairwise bias correction, 4 paths per glossy sample point, normal threshold 0.5, depth threshold 0.1"
         );
     }
 }

@@ -288,19 +288,29 @@ fn a_second_version_di_struct_gets_the_shading_samples_it_can_use() {
 }
 
 /// A caller of the first GI version (its `struct_size` ends after `bias_correction`) gets the
-/// default shading samples.
+/// default shading samples and glossy paths, one of the second (ending after
+/// `shading_samples`) its own shading samples and the default glossy paths.
 #[test]
-fn a_first_version_gi_struct_gets_the_shading_samples_default() {
-    let mut o = gi_defaults();
-    o.struct_size = std::mem::offset_of!(restir_gi_settings, shading_samples) as u32;
-    o.shading_samples = 1;
-    // SAFETY: `o` is a whole struct, so its first `struct_size` bytes are readable.
-    let read = unsafe { crate::capi::read_sized(&o) }.expect("version 1 is a version");
-    let s = gi_settings(Some(&read), 8, None).expect("valid");
-    assert_eq!(
-        s.shading_samples,
-        RestirGiSettings::default().shading_samples
-    );
+fn older_gi_structs_get_the_defaults_of_the_fields_they_lack() {
+    let d = RestirGiSettings::default();
+    for (end, own_shading) in [
+        (
+            std::mem::offset_of!(restir_gi_settings, shading_samples),
+            false,
+        ),
+        (std::mem::offset_of!(restir_gi_settings, glossy_paths), true),
+    ] {
+        let mut o = gi_defaults();
+        o.struct_size = end as u32;
+        o.shading_samples = 1;
+        o.glossy_paths = 2;
+        // SAFETY: `o` is a whole struct, so its first `struct_size` bytes are readable.
+        let read = unsafe { crate::capi::read_sized(&o) }.expect("an older version is a version");
+        let s = gi_settings(Some(&read), 8, None).expect("valid");
+        let shading = if own_shading { 1 } else { d.shading_samples };
+        assert_eq!(s.shading_samples, shading, "struct of {end} bytes");
+        assert_eq!(s.glossy_paths, d.glossy_paths, "struct of {end} bytes");
+    }
 }
 
 #[test]
@@ -379,7 +389,7 @@ fn every_restir_option_reaches_the_settings() {
     }
     type GiChange = fn(&mut restir_gi_settings);
     type GiExpect = fn(&RestirGiSettings) -> bool;
-    let gi_cases: [(&str, GiChange, GiExpect); 7] = [
+    let gi_cases: [(&str, GiChange, GiExpect); 8] = [
         ("temporal", |o| o.temporal = 0, |s| !s.temporal),
         ("m_cap", |o| o.m_cap = 2.0, |s| s.m_cap == 2.0),
         (
@@ -402,6 +412,11 @@ fn every_restir_option_reaches_the_settings() {
             "shading_samples",
             |o| o.shading_samples = 1,
             |s| s.shading_samples == 1,
+        ),
+        (
+            "glossy_paths",
+            |o| o.glossy_paths = 2,
+            |s| s.glossy_paths == 2,
         ),
     ];
     for (field, change, expect) in gi_cases {

@@ -2,7 +2,9 @@
 //! ω per pixel sampled from the BSDF at the primary hit (density p(ω) in solid angle), traced
 //! to its sample point x_s; there, one next-event estimate and one cosine-sampled path
 //! continued to the maximum depth give the light
-//! leaving x_s ([`GiSample`]). The reservoir holds it with `W = 1 / p(ω)` (RIS of one
+//! leaving x_s ([`GiSample`]); a glossy x_s continues [`GlossyPaths::count`] BSDF-sampled paths
+//! and keeps their mean (splitting, docs/restir.md §11). The reservoir holds it with
+//! `W = 1 / p(ω)` (RIS of one
 //! candidate), confidence 1, and is known to be visible. A ray that escapes, a direction the
 //! BSDF cannot reflect into or a sample point that leaves no light gives an empty reservoir of
 //! confidence 1.
@@ -15,7 +17,7 @@ use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::iteration::View;
 use crate::integrators::path::{vertex_dimension, vertex_dims, PathState, PathTracer};
 use crate::lights::{LightContext, LightSampler};
-use crate::sampling::sampler::Sampler;
+use crate::sampling::sampler::{PixelSampler, Sampler, SamplerKind};
 use crate::sampling::warp::{
     pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
 };
@@ -23,7 +25,34 @@ use crate::world::{offset_origin, World};
 
 use super::sample::{Continuation, GiSample, Outgoing};
 use super::shift::GiReservoir;
-use super::STAGE_INITIAL;
+use super::{STAGE_GLOSSY, STAGE_INITIAL};
+
+/// The paths continued from a glossy sample point of one pixel in one iteration (splitting,
+/// docs/restir.md §11): `count` independent BSDF-sampled paths, whose mean is the light the
+/// sample point reflects. Path k of iteration t draws from index `t · count + k` of the
+/// pixel's own glossy stream, so that the paths of all iterations form one stratified sequence.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GlossyPaths {
+    /// Paths per glossy sample point (at least 1).
+    pub count: u32,
+    /// The render's seed.
+    pub seed: u64,
+    /// The pixel index.
+    pub pixel: u64,
+    /// The iteration.
+    pub iteration: u32,
+    /// Where the uniform numbers come from.
+    pub sampler: SamplerKind,
+}
+
+impl GlossyPaths {
+    /// The sampler of path `k`.
+    fn sampler(&self, k: u32) -> PixelSampler {
+        let index = self.iteration.wrapping_mul(self.count).wrapping_add(k);
+        self.sampler
+            .sampler(self.seed, self.pixel, Some(STAGE_GLOSSY), index)
+    }
+}
 
 /// GI stage 2 over the image: every pixel's initial reservoir into `out` (empty where the
 /// camera ray escaped or the maximum depth leaves no indirect light). Returns the rays traced.
@@ -33,6 +62,7 @@ pub(crate) fn pass(
     domains: &[Option<Domain>],
     view: &View<'_>,
     iteration: u32,
+    glossy_paths: u32,
     out: &mut [GiReservoir],
 ) -> u64 {
     let width = view.width as usize;
@@ -47,7 +77,14 @@ pub(crate) fn pass(
                     continue;
                 };
                 let mut rng = view.stage_sampler(pixel, STAGE_INITIAL, iteration);
-                let (r, n) = initial_reservoir(world, tracer, domain, &mut rng);
+                let glossy = GlossyPaths {
+                    count: glossy_paths,
+                    seed: view.seed,
+                    pixel: pixel as u64,
+                    iteration,
+                    sampler: view.sampler,
+                };
+                let (r, n) = initial_reservoir(world, tracer, domain, &mut rng, &glossy);
                 *out = r;
                 rays += n;
             }
@@ -56,19 +93,21 @@ pub(crate) fn pass(
         .sum()
 }
 
-/// The initial reservoir of one domain and the rays traced for it.
+/// The initial reservoir of one domain and the rays traced for it (`glossy`: the paths a
+/// glossy sample point continues).
 pub(crate) fn initial_reservoir(
     world: &World,
     tracer: &PathTracer<'_>,
     domain: &Domain,
     rng: &mut impl Sampler,
+    glossy: &GlossyPaths,
 ) -> (GiReservoir, u64) {
     let mut r = GiReservoir::default();
     r.reservoir.m = 1.0;
     if tracer.settings().max_depth < 2 {
         return (r, 0);
     }
-    let (sample, rays) = sample_point(world, tracer, domain, rng);
+    let (sample, rays) = sample_point(world, tracer, domain, rng, glossy);
     let Some((y, pdf)) = sample else {
         return (r, rays);
     };
@@ -85,11 +124,12 @@ pub(crate) fn initial_reservoir(
 
 /// Samples ω from the domain's BSDF and builds the sample at its first hit, with the
 /// solid-angle density of ω; `None` without one. Also returns the rays traced.
-fn sample_point(
+pub(crate) fn sample_point(
     world: &World,
     tracer: &PathTracer<'_>,
     domain: &Domain,
     rng: &mut impl Sampler,
+    glossy: &GlossyPaths,
 ) -> (Option<(GiSample, f32)>, u64) {
     let scene = &world.scene;
     // Dimensions as the path tracer's: ω is the BSDF sample of vertex 1 (the primary hit),
@@ -120,8 +160,9 @@ fn sample_point(
     };
     let surface = material.resolve(&scene.textures, &si.uvs);
     if surface.is_glossy() {
-        // A glossy sample point: the path tracer's estimate of the light it reflects toward
-        // this primary hit (its own emission excluded: that is direct light), from x_s on.
+        // A glossy sample point: the mean of the path tracer's estimates of the light it
+        // reflects toward this primary hit (its own emission excluded: that is direct light),
+        // from x_s on, over `glossy.count` independent paths (a non-finite one counts zero).
         let state = PathState {
             ray,
             depth: 1,
@@ -131,15 +172,21 @@ fn sample_point(
             prev_n: Some(domain.ng),
             hit: Some(hit),
         };
-        let traced = tracer.trace(state, rng, None);
-        rays += traced.rays;
-        let l = traced.indirect;
+        let count = glossy.count.max(1);
+        let mut l = Vec3::ZERO;
+        for k in 0..count {
+            let traced = tracer.trace(state, &mut glossy.sampler(k), None);
+            rays += traced.rays;
+            if traced.indirect.is_finite() {
+                l += traced.indirect;
+            }
+        }
         let y = GiSample {
             p: si.p,
             ng,
             ns,
             surface,
-            outgoing: Outgoing::Fixed(if l.is_finite() { l } else { Vec3::ZERO }),
+            outgoing: Outgoing::Fixed(l / count as f32),
         };
         return (Some((y, bs.pdf_solid_angle)), rays);
     }

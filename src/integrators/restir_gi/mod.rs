@@ -52,7 +52,7 @@ use super::reuse::frame::{Reservoirs, Surfaces};
 use super::reuse::ReuseParams;
 
 pub use sample::{Continuation, GiSample, Outgoing};
-pub use settings::{RestirGiError, RestirGiSettings};
+pub use settings::{RestirGiError, RestirGiSettings, MAX_GLOSSY_PATHS};
 pub use shift::GiReservoir;
 pub use stats::{RestirGiPassSeconds, RestirGiStats};
 
@@ -61,6 +61,8 @@ pub use stats::{RestirGiPassSeconds, RestirGiStats};
 const STAGE_INITIAL: u64 = 11;
 const STAGE_TEMPORAL: u64 = 12;
 const STAGE_SPATIAL: u64 = 13;
+/// The stream of the paths continued from glossy sample points.
+const STAGE_GLOSSY: u64 = 14;
 
 /// ReSTIR GI over one [`World`]: its settings and the per-pixel state it keeps across
 /// iterations (the surfaces it shades are the driver's).
@@ -150,6 +152,7 @@ impl<'w> RestirGi<'w> {
             &surfaces.current.domains,
             view,
             iteration,
+            self.settings.glossy_paths,
             &mut reservoirs.current,
         );
         clock.lap(&mut seconds.initial_sample);

@@ -13,6 +13,9 @@ pub enum RestirGiError {
     InvalidSetting(String),
 }
 
+/// Most paths continued from one glossy sample point ([`RestirGiSettings::glossy_paths`]).
+pub const MAX_GLOSSY_PATHS: u32 = 16;
+
 /// Settings of ReSTIR GI. The defaults live in one place, the [`Default`] impl, with the reason
 /// for each; the CLI's help and the C ABI take them from there.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,6 +42,10 @@ pub struct RestirGiSettings {
     /// [`MAX_SHADING_SAMPLES`](crate::integrators::reuse::MAX_SHADING_SAMPLES); 1 shades the
     /// reservoir's sample alone; docs/restir.md §10).
     pub shading_samples: u32,
+    /// Paths continued from a glossy sample point, whose mean is its light (1 to
+    /// [`MAX_GLOSSY_PATHS`]; docs/restir.md §11): such a sample is never shared, so this is
+    /// the only way to give it more than one path per iteration.
+    pub glossy_paths: u32,
     /// Smallest cosine between a neighbour's shading normal and this pixel's.
     pub normal_threshold: f32,
     /// Largest relative depth difference of a neighbour.
@@ -78,6 +85,13 @@ impl Default for RestirGiSettings {
             // 7 ms more shading per iteration of 330. Not used to choose it: the Cornell box at
             // 320x180, 4 s, against a 1024-spp reference, 8.26e-4 / 8.34e-4 and 5.80e-4 / 6.05e-4.
             shading_samples: 3,
+            // Four paths per glossy sample point (per iteration, restir at 320x180, 16 / 32
+            // iterations, seeds 1-3, relMSE against path-traced references; 1 / 4 / 8 paths):
+            // the default scene (its gold sphere) 1.12e-2 / 9.0e-3 / 8.7e-3 for 2% / 4.5% more
+            // time, the glossy scene (its silver floor, not used to choose) 5.27e-2 / 2.54e-2 /
+            // 2.32e-2 for 11% / 14% more; 16 gained nothing more on the default scene. Four is
+            // the smaller cost where most sample points are glossy.
+            glossy_paths: 4,
             // The DI similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,
             depth_threshold: 0.1,
@@ -96,6 +110,12 @@ impl RestirGiSettings {
                 "max depth 0 (emission only) is the path tracer's; restir renders depth 1 and more"
                     .into(),
             ));
+        }
+        if !(1..=MAX_GLOSSY_PATHS).contains(&self.glossy_paths) {
+            return Err(RestirGiError::InvalidSetting(format!(
+                "glossy paths {} (1 to {MAX_GLOSSY_PATHS})",
+                self.glossy_paths
+            )));
         }
         self.reuse_params()
             .validate()

@@ -22,6 +22,7 @@ use crate::integrators::reuse::mis::{
 use crate::integrators::reuse::BiasCorrection;
 use crate::integrators::{PathSettings, RestirDiSettings};
 use crate::materials::SurfaceParams;
+use crate::sampling::sampler::SamplerKind;
 use crate::sampling::Rng;
 use crate::scene::{generate, Camera, Scene};
 
@@ -136,9 +137,16 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
     let params = settings.reuse_params();
     let mut rng = Rng::new(2021, 7);
     let mut tally = UnitSumTally::default();
-    for _ in 0..3_000 {
+    for case in 0..3_000 {
         let picked = random_picks(&domains, &mut rng);
-        let (r0, _) = initial::initial_reservoir(&world, &tracer, picked[0], &mut rng);
+        let glossy = initial::GlossyPaths {
+            count: settings.glossy_paths,
+            seed: 2021,
+            pixel: case,
+            iteration: 0,
+            sampler: SamplerKind::Independent,
+        };
+        let (r0, _) = initial::initial_reservoir(&world, &tracer, picked[0], &mut rng, &glossy);
         let Some(sample) = r0.sample().filter(|_| r0.is_usable()) else {
             continue;
         };
@@ -619,4 +627,72 @@ fn gi_converges_to_the_path_tracer_with_a_blend_occluder() {
         ..Budget::at(DEPTH, Layer::Indirect)
     };
     check_scene("blend occluder", scene, budget, configs, false);
+}
+
+/// Splitting at a glossy sample point (docs/restir.md §11): for one sample point (the same
+/// draw of ω from the same primary hit), the light stored by `glossy_paths` 4 has the mean of
+/// the light of one path, and a quarter of its variance, so the four paths are independent
+/// (four copies of one path would leave the variance as it is). Independent numbers, 3,000
+/// draws of each; the variance ratio is checked to lie in [2.5, 6.5].
+#[test]
+fn a_glossy_sample_point_averages_independent_paths() {
+    let world = crate::world::World::new(generate::glossy()).expect("world");
+    let settings = RestirGiSettings {
+        max_depth: 4,
+        ..RestirGiSettings::default()
+    };
+    let tracer = crate::integrators::PathTracer::new(&world, settings.path_settings());
+    let light_of = |domain: &domain::Domain, omega_seed: u64, count: u32, iteration: u32| {
+        let glossy = initial::GlossyPaths {
+            count,
+            seed: 17,
+            pixel: 0,
+            iteration,
+            sampler: SamplerKind::Independent,
+        };
+        let mut rng = Rng::new(omega_seed, 0);
+        match initial::sample_point(&world, &tracer, domain, &mut rng, &glossy).0 {
+            Some((
+                GiSample {
+                    outgoing: Outgoing::Fixed(l),
+                    ..
+                },
+                _,
+            )) => Some(crate::lights::luminance(l) as f64),
+            _ => None,
+        }
+    };
+    // A domain and a draw of ω whose sample point is glossy and often lit.
+    let domains = domain::test_domains(&world);
+    let (domain, omega_seed) = domains
+        .iter()
+        .flat_map(|d| (0..8u64).map(move |s| (d, s)))
+        .find(|&(d, s)| {
+            (0..64)
+                .filter(|&t| light_of(d, s, 1, t).is_some_and(|l| l > 0.0))
+                .count()
+                > 32
+        })
+        .expect("a lit glossy sample point in the glossy scene");
+    let stats = |count: u32| {
+        let values: Vec<f64> = (0..3_000)
+            .map(|t| light_of(domain, omega_seed, count, t).expect("the same sample point"))
+            .collect();
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        (mean, var, n)
+    };
+    let (m1, v1, n1) = stats(1);
+    let (m4, v4, n4) = stats(4);
+    let se = (v1 / n1 + v4 / n4).sqrt();
+    assert!(
+        (m1 - m4).abs() < 4.0 * se,
+        "means {m1:.5} and {m4:.5} differ by more than 4 standard errors ({se:.5})"
+    );
+    let ratio = v1 / v4;
+    assert!(
+        (2.5..=6.5).contains(&ratio),
+        "variance of one path over that of the mean of four: {ratio:.2} (4 expected)"
+    );
 }
