@@ -120,7 +120,7 @@ pub struct restir_gi_settings {
     pub shading_samples: u32,
     /// Paths continued from a glossy sample point (GGX α below 0.2), whose mean is its light,
     /// 1 to 16. Default 4. (Appended in version 3: a caller whose `struct_size` ends before it
-    /// gets the default.)
+    /// gets the default, where libraries before version 3 traced one path.)
     pub glossy_paths: u32,
 }
 

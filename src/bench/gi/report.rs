@@ -253,9 +253,9 @@ impl GiBenchReport {
 }
 
 /// The ReSTIR GI settings of `g` that shape the benchmark rows, in words: temporal reuse and
-/// its M cap, spatial reuse, the bias correction, the paths per glossy sample point, and the similarity thresholds, Russian
-/// roulette start and light sampler when they are not the defaults. Not the max depth (the
-/// benchmark's).
+/// its M cap, spatial reuse, the bias correction, the paths per glossy sample point, and the
+/// similarity thresholds, Russian roulette start and light sampler when they are not the
+/// defaults. Not the max depth (the benchmark's).
 pub fn describe_gi(g: &RestirGiSettings) -> String {
     let d = RestirGiSettings::default();
     let mut parts = vec![
@@ -486,6 +486,12 @@ mod tests {
     fn markdown_states_machine_scenes_and_settings() {
         let md = fake_report().to_markdown();
         let d = RestirGiSettings::default();
+        let fake_gi = format!(
+            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 \
+             neighbours in 4 px, 3 shading samples, talbot bias correction, {} paths per glossy \
+             sample point.",
+            d.glossy_paths
+        );
         let gi_defaults_end = format!(
             "in {} px, {} shading samples, pairwise bias correction, {} paths per glossy sample point.",
             d.radius, d.shading_samples, d.glossy_paths
@@ -500,7 +506,7 @@ mod tests {
             "4x4, max depth 5, 3 s per method",
             "paths of up to 5 bounces",
             "bounces. The \"restir\" row uses: DI: 2 light and 1 BSDF candidates (4 BSDF at glossy hits)",
-            "pairwise bias correction; GI: temporal reuse on with M cap 20, 2 spatial passes of 5 neighbours in 4 px, 3 shading samples, talbot bias correction, 4 paths per glossy sample point.",
+            fake_gi.as_str(),
             "\"restir, defaults\" uses the library defaults: DI:",
             gi_defaults_end.as_str(),
             "## Reference",
@@ -525,7 +531,11 @@ mod tests {
         };
         assert_eq!(
             describe_gi(&g),
-            "temporal reuse off, spatial reuse off, pairwise bias correction, 4 paths per glossy sample point, normal threshold 0.5, depth threshold 0.1"
+            format!(
+                "temporal reuse off, spatial reuse off, pairwise bias correction, {} paths per \
+                 glossy sample point, normal threshold 0.5, depth threshold 0.1",
+                d.glossy_paths
+            )
         );
     }
 }

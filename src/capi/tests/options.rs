@@ -207,6 +207,11 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
             d.shading_samples.to_string(),
         ),
         (
+            "restir_gi_settings",
+            "glossy_paths",
+            d.glossy_paths.to_string(),
+        ),
+        (
             "restir_material",
             "alpha_cutoff",
             crate::materials::AlphaMode::DEFAULT_CUTOFF.to_string(),
@@ -240,6 +245,9 @@ fn restir_option_defaults_are_the_library_defaults_and_the_header_says_them() {
         let doc = header_doc(strukt, "spatial_samples");
         assert!(doc.contains(&format!("at most {spatial_max}.")), "{doc}");
     }
+    let doc = header_doc("restir_gi_settings", "glossy_paths");
+    let glossy_max = crate::integrators::restir_gi::MAX_GLOSSY_PATHS;
+    assert!(doc.contains(&format!("1 to {glossy_max}.")), "{doc}");
 }
 
 #[test]
@@ -513,7 +521,7 @@ fn invalid_restir_options_are_rejected_with_their_reason() {
     type Change = fn(&mut restir_render_settings, &mut restir_di_settings, &mut restir_gi_settings);
     let invalid = restir_result::RESTIR_INVALID_ARGUMENT;
     // (case, change, whether GI options are passed, code, part of the message)
-    let cases: [(&str, Change, bool, restir_result, &str); 12] = [
+    let cases: [(&str, Change, bool, restir_result, &str); 14] = [
         (
             "no candidates",
             |_, d, _| d.candidates = 0,
@@ -548,6 +556,20 @@ fn invalid_restir_options_are_rejected_with_their_reason() {
             true,
             invalid,
             "spatial samples",
+        ),
+        (
+            "no glossy paths",
+            |_, _, g| g.glossy_paths = 0,
+            true,
+            invalid,
+            "glossy paths 0 (1 to 16)",
+        ),
+        (
+            "too many glossy paths",
+            |_, _, g| g.glossy_paths = 17,
+            true,
+            invalid,
+            "glossy paths 17 (1 to 16)",
         ),
         (
             "unknown BSDF strategy",

@@ -1,13 +1,12 @@
 //! GI stage 2, the initial sample (Ouyang et al. 2021 §4.1; docs/restir.md §11): one direction
 //! ω per pixel sampled from the BSDF at the primary hit (density p(ω) in solid angle), traced
 //! to its sample point x_s; there, one next-event estimate and one cosine-sampled path
-//! continued to the maximum depth give the light
-//! leaving x_s ([`GiSample`]); a glossy x_s continues [`GlossyPaths::count`] BSDF-sampled paths
-//! and keeps their mean (splitting, docs/restir.md §11). The reservoir holds it with
-//! `W = 1 / p(ω)` (RIS of one
-//! candidate), confidence 1, and is known to be visible. A ray that escapes, a direction the
-//! BSDF cannot reflect into or a sample point that leaves no light gives an empty reservoir of
-//! confidence 1.
+//! continued to the maximum depth give the light leaving x_s ([`GiSample`]). A glossy x_s
+//! instead continues [`GlossyPaths::count`] paths as the path tracer would and keeps their
+//! mean (splitting, docs/restir.md §11). The reservoir holds the sample with `W = 1 / p(ω)`
+//! (RIS of one candidate), confidence 1, and is known to be visible. A ray that escapes, a
+//! direction the BSDF cannot reflect into or a sample point that leaves no light gives an empty
+//! reservoir of confidence 1.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -28,12 +27,15 @@ use super::shift::GiReservoir;
 use super::{STAGE_GLOSSY, STAGE_INITIAL};
 
 /// The paths continued from a glossy sample point of one pixel in one iteration (splitting,
-/// docs/restir.md §11): `count` independent BSDF-sampled paths, whose mean is the light the
-/// sample point reflects. Path k of iteration t draws from index `t · count + k` of the
-/// pixel's own glossy stream, so that the paths of all iterations form one stratified sequence.
+/// docs/restir.md §11): `count` BSDF-sampled paths, each distributed as the path tracer's,
+/// whose mean is the light the sample point reflects. Path k of iteration t draws from index
+/// `t · count + k` of the pixel's own glossy stream: with the Sobol' sampler the paths of all
+/// iterations are consecutive points of one scrambled sequence, with the independent sampler
+/// independent streams.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct GlossyPaths {
-    /// Paths per glossy sample point (at least 1).
+    /// Paths per glossy sample point (1 to
+    /// [`MAX_GLOSSY_PATHS`](super::MAX_GLOSSY_PATHS)).
     pub count: u32,
     /// The render's seed.
     pub seed: u64,
@@ -47,7 +49,8 @@ pub(crate) struct GlossyPaths {
 
 impl GlossyPaths {
     /// The sampler of path `k`.
-    fn sampler(&self, k: u32) -> PixelSampler {
+    pub(super) fn sampler(&self, k: u32) -> PixelSampler {
+        debug_assert!(self.count >= 1 && k < self.count);
         let index = self.iteration.wrapping_mul(self.count).wrapping_add(k);
         self.sampler
             .sampler(self.seed, self.pixel, Some(STAGE_GLOSSY), index)
@@ -124,7 +127,7 @@ pub(crate) fn initial_reservoir(
 
 /// Samples ω from the domain's BSDF and builds the sample at its first hit, with the
 /// solid-angle density of ω; `None` without one. Also returns the rays traced.
-pub(crate) fn sample_point(
+pub(super) fn sample_point(
     world: &World,
     tracer: &PathTracer<'_>,
     domain: &Domain,
@@ -172,7 +175,7 @@ pub(crate) fn sample_point(
             prev_n: Some(domain.ng),
             hit: Some(hit),
         };
-        let count = glossy.count.max(1);
+        let count = glossy.count;
         let mut l = Vec3::ZERO;
         for k in 0..count {
             let traced = tracer.trace(state, &mut glossy.sampler(k), None);
@@ -186,7 +189,11 @@ pub(crate) fn sample_point(
             ng,
             ns,
             surface,
-            outgoing: Outgoing::Fixed(l / count as f32),
+            outgoing: Outgoing::Fixed(if l.is_finite() {
+                l / count as f32
+            } else {
+                Vec3::ZERO
+            }),
         };
         return (Some((y, bs.pdf_solid_angle)), rays);
     }

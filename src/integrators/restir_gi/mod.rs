@@ -7,7 +7,7 @@
 //! 2. `initial`: one BSDF-sampled direction per pixel traced to its sample point x_s, the light
 //!    leaving x_s estimated by next-event estimation there and a cosine-sampled path continued
 //!    to the maximum depth ([`GiSample`]); a glossy x_s is path-traced with BSDF sampling
-//!    instead and never shifted ([`Outgoing::Fixed`]);
+//!    instead, `glossy_paths` times, and never shifted ([`Outgoing::Fixed`]);
 //! 3. [`temporal`](crate::integrators::reuse::temporal) and
 //! 4. [`spatial`](crate::integrators::reuse::spatial) reuse: the generic passes with the
 //!    reconnection shift of `shift` (its Jacobian, its reconnection shadow rays);
@@ -61,7 +61,8 @@ pub use stats::{RestirGiPassSeconds, RestirGiStats};
 const STAGE_INITIAL: u64 = 11;
 const STAGE_TEMPORAL: u64 = 12;
 const STAGE_SPATIAL: u64 = 13;
-/// The stream of the paths continued from glossy sample points.
+/// The stream of the paths continued from glossy sample points (a purpose of its own, indexed
+/// by iteration and path: [`initial::GlossyPaths`]).
 const STAGE_GLOSSY: u64 = 14;
 
 /// ReSTIR GI over one [`World`]: its settings and the per-pixel state it keeps across

@@ -85,12 +85,15 @@ impl Default for RestirGiSettings {
             // 7 ms more shading per iteration of 330. Not used to choose it: the Cornell box at
             // 320x180, 4 s, against a 1024-spp reference, 8.26e-4 / 8.34e-4 and 5.80e-4 / 6.05e-4.
             shading_samples: 3,
-            // Four paths per glossy sample point (per iteration, restir at 320x180, 16 / 32
-            // iterations, seeds 1-3, relMSE against path-traced references; 1 / 4 / 8 paths):
-            // the default scene (its gold sphere) 1.12e-2 / 9.0e-3 / 8.7e-3 for 2% / 4.5% more
-            // time, the glossy scene (its silver floor, not used to choose) 5.27e-2 / 2.54e-2 /
-            // 2.32e-2 for 11% / 14% more; 16 gained nothing more on the default scene. Four is
-            // the smaller cost where most sample points are glossy.
+            // Four paths per glossy sample point. `restir` at 320x180, seeds 1-3, relMSE against
+            // path-traced references, with 1 / 4 / 8 paths: per iteration (16 iterations) the
+            // default scene (its gold sphere) 1.12e-2 / 9.0e-3 / 8.7e-3 for about 2% / 4.5% more
+            // time, and the glossy scene (its silver floor; 32 iterations) 5.27e-2 / 2.54e-2 /
+            // 2.32e-2 for 11% / 14% more; at equal time (8 s, medians) the default scene
+            // 1.14e-2 / 9.06e-3 with 1 / 4. Eight was 1% better in error × time on the default
+            // scene and 7% on the glossy one; four keeps the cost down where every sample point
+            // is glossy (there each path is a path sample's worth of rays). Sixteen gained
+            // nothing more on the default scene.
             glossy_paths: 4,
             // The DI similarity tests: normals within 25°, depths within 10%.
             normal_threshold: 0.9,

@@ -22,7 +22,7 @@ use crate::integrators::reuse::mis::{
 use crate::integrators::reuse::BiasCorrection;
 use crate::integrators::{PathSettings, RestirDiSettings};
 use crate::materials::SurfaceParams;
-use crate::sampling::sampler::SamplerKind;
+use crate::sampling::sampler::{Sampler, SamplerKind};
 use crate::sampling::Rng;
 use crate::scene::{generate, Camera, Scene};
 
@@ -631,9 +631,11 @@ fn gi_converges_to_the_path_tracer_with_a_blend_occluder() {
 
 /// Splitting at a glossy sample point (docs/restir.md §11): for one sample point (the same
 /// draw of ω from the same primary hit), the light stored by `glossy_paths` 4 has the mean of
-/// the light of one path, and a quarter of its variance, so the four paths are independent
-/// (four copies of one path would leave the variance as it is). Independent numbers, 3,000
-/// draws of each; the variance ratio is checked to lie in [2.5, 6.5].
+/// the light of one path, and with independent numbers a quarter of its variance, so the four
+/// paths are not copies of one (which would leave the variance as it is); with the Sobol'
+/// sampler, whose four paths are consecutive points of one sequence, at most a quarter. 3,000
+/// draws of each count, from pixels of their own; the variance ratio is checked to lie in
+/// [2.5, 6.5] (independent) or above 2.5 (Sobol').
 #[test]
 fn a_glossy_sample_point_averages_independent_paths() {
     let world = crate::world::World::new(generate::glossy()).expect("world");
@@ -642,13 +644,17 @@ fn a_glossy_sample_point_averages_independent_paths() {
         ..RestirGiSettings::default()
     };
     let tracer = crate::integrators::PathTracer::new(&world, settings.path_settings());
-    let light_of = |domain: &domain::Domain, omega_seed: u64, count: u32, iteration: u32| {
+    let light_of = |domain: &domain::Domain,
+                    omega_seed: u64,
+                    count: u32,
+                    iteration: u32,
+                    sampler: SamplerKind| {
         let glossy = initial::GlossyPaths {
             count,
             seed: 17,
-            pixel: 0,
+            pixel: u64::from(count),
             iteration,
-            sampler: SamplerKind::Independent,
+            sampler,
         };
         let mut rng = Rng::new(omega_seed, 0);
         match initial::sample_point(&world, &tracer, domain, &mut rng, &glossy).0 {
@@ -664,35 +670,71 @@ fn a_glossy_sample_point_averages_independent_paths() {
     };
     // A domain and a draw of ω whose sample point is glossy and often lit.
     let domains = domain::test_domains(&world);
+    let independent = SamplerKind::Independent;
     let (domain, omega_seed) = domains
         .iter()
         .flat_map(|d| (0..8u64).map(move |s| (d, s)))
         .find(|&(d, s)| {
             (0..64)
-                .filter(|&t| light_of(d, s, 1, t).is_some_and(|l| l > 0.0))
+                .filter(|&t| light_of(d, s, 1, t, independent).is_some_and(|l| l > 0.0))
                 .count()
                 > 32
         })
         .expect("a lit glossy sample point in the glossy scene");
-    let stats = |count: u32| {
+    let stats = |count: u32, sampler: SamplerKind| {
         let values: Vec<f64> = (0..3_000)
-            .map(|t| light_of(domain, omega_seed, count, t).expect("the same sample point"))
+            .map(|t| {
+                light_of(domain, omega_seed, count, t, sampler).expect("the same sample point")
+            })
             .collect();
         let n = values.len() as f64;
         let mean = values.iter().sum::<f64>() / n;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
         (mean, var, n)
     };
-    let (m1, v1, n1) = stats(1);
-    let (m4, v4, n4) = stats(4);
-    let se = (v1 / n1 + v4 / n4).sqrt();
-    assert!(
-        (m1 - m4).abs() < 4.0 * se,
-        "means {m1:.5} and {m4:.5} differ by more than 4 standard errors ({se:.5})"
-    );
-    let ratio = v1 / v4;
-    assert!(
-        (2.5..=6.5).contains(&ratio),
-        "variance of one path over that of the mean of four: {ratio:.2} (4 expected)"
-    );
+    for (sampler, ratios) in [
+        (independent, 2.5..=6.5),
+        (SamplerKind::Sobol, 2.5..=f64::MAX),
+    ] {
+        let (m1, v1, n1) = stats(1, sampler);
+        let (m4, v4, n4) = stats(4, sampler);
+        let se = (v1 / n1 + v4 / n4).sqrt();
+        assert!(
+            (m1 - m4).abs() < 4.0 * se,
+            "{sampler}: means {m1:.5} and {m4:.5} differ by more than 4 standard errors ({se:.5})"
+        );
+        let ratio = v1 / v4;
+        assert!(
+            ratios.contains(&ratio),
+            "{sampler}: variance of one path over that of the mean of four: {ratio:.2}"
+        );
+    }
+}
+
+/// The glossy paths of a pixel never repeat a stream: over 64 iterations of 4 paths, the first
+/// draw of every path's sampler differs from every other's and from the initial sample's
+/// (which draws ω) of every iteration, for both samplers.
+#[test]
+fn glossy_paths_draw_from_streams_of_their_own() {
+    for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
+        let mut seen = std::collections::HashSet::new();
+        for t in 0..64u32 {
+            let mut initial = sampler.sampler(17, 5, Some(STAGE_INITIAL), t);
+            assert!(
+                seen.insert(initial.next_f32().to_bits()),
+                "{sampler}: initial {t}"
+            );
+            for k in 0..4 {
+                let glossy = initial::GlossyPaths {
+                    count: 4,
+                    seed: 17,
+                    pixel: 5,
+                    iteration: t,
+                    sampler,
+                };
+                let first = glossy.sampler(k).next_f32().to_bits();
+                assert!(seen.insert(first), "{sampler}: path {k} of iteration {t}");
+            }
+        }
+    }
 }

@@ -204,10 +204,18 @@ fn similar_neighbour(center: &SimilarityKey, n: &SimilarityKey, normal: f32, dep
 
 /// The stream of a pixel's neighbour offsets when temporal reuse is off: keyed by the pixel,
 /// the variant and the pass but not the iteration, so the pixel reuses the same neighbours in
-/// every iteration (docs/restir.md §8, "Which iterations draw them").
+/// every iteration (docs/restir.md §8, "Which iterations draw them"). The key leads with
+/// [`FIXED_NEIGHBOURS_KEY`], which no pixel index equals, so that it never repeats the key of a
+/// stage's independent stream `[pixel, iteration, stage]`.
 fn fixed_neighbour_rng(seed: u64, pixel: usize, stream: u64, pass: u32) -> Rng {
-    Rng::for_key(seed, &[pixel as u64, stream, pass as u64])
+    Rng::for_key(
+        seed,
+        &[FIXED_NEIGHBOURS_KEY, pixel as u64, stream, pass as u64],
+    )
 }
+
+/// The first key of every fixed-neighbour stream.
+const FIXED_NEIGHBOURS_KEY: u64 = 0xF1ED_0000_0000_0000;
 
 /// The pixel one offset drawn uniformly in the disk of `radius` around pixel (x, y) lands on:
 /// `None` outside the image or on the pixel itself.
