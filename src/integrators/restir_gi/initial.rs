@@ -16,7 +16,7 @@ use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::iteration::View;
 use crate::integrators::path::{vertex_dimension, vertex_dims, PathState, PathTracer};
 use crate::lights::{LightContext, LightSampler};
-use crate::sampling::sampler::{PixelSampler, Sampler, SamplerKind};
+use crate::sampling::sampler::{PixelSampler, Sampler};
 use crate::sampling::warp::{
     pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
 };
@@ -33,27 +33,24 @@ use super::{STAGE_GLOSSY, STAGE_INITIAL};
 /// iterations are consecutive points of one scrambled sequence, with the independent sampler
 /// independent streams.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct GlossyPaths {
+pub(crate) struct GlossyPaths<'a> {
     /// Paths per glossy sample point (1 to
     /// [`MAX_GLOSSY_PATHS`](super::MAX_GLOSSY_PATHS)).
     pub count: u32,
-    /// The render's seed.
-    pub seed: u64,
+    /// The view whose streams the paths draw from.
+    pub view: View<'a>,
     /// The pixel index.
-    pub pixel: u64,
+    pub pixel: usize,
     /// The iteration.
     pub iteration: u32,
-    /// Where the uniform numbers come from.
-    pub sampler: SamplerKind,
 }
 
-impl GlossyPaths {
+impl GlossyPaths<'_> {
     /// The sampler of path `k`.
     pub(super) fn sampler(&self, k: u32) -> PixelSampler {
         debug_assert!(self.count >= 1 && k < self.count);
         let index = self.iteration.wrapping_mul(self.count).wrapping_add(k);
-        self.sampler
-            .sampler(self.seed, self.pixel, Some(STAGE_GLOSSY), index)
+        self.view.stage_sampler(self.pixel, STAGE_GLOSSY, index)
     }
 }
 
@@ -82,10 +79,9 @@ pub(crate) fn pass(
                 let mut rng = view.stage_sampler(pixel, STAGE_INITIAL, iteration);
                 let glossy = GlossyPaths {
                     count: glossy_paths,
-                    seed: view.seed,
-                    pixel: pixel as u64,
+                    view: *view,
+                    pixel,
                     iteration,
-                    sampler: view.sampler,
                 };
                 let (r, n) = initial_reservoir(world, tracer, domain, &mut rng, &glossy);
                 *out = r;
@@ -103,7 +99,7 @@ pub(crate) fn initial_reservoir(
     tracer: &PathTracer<'_>,
     domain: &Domain,
     rng: &mut impl Sampler,
-    glossy: &GlossyPaths,
+    glossy: &GlossyPaths<'_>,
 ) -> (GiReservoir, u64) {
     let mut r = GiReservoir::default();
     r.reservoir.m = 1.0;
@@ -132,7 +128,7 @@ pub(super) fn sample_point(
     tracer: &PathTracer<'_>,
     domain: &Domain,
     rng: &mut impl Sampler,
-    glossy: &GlossyPaths,
+    glossy: &GlossyPaths<'_>,
 ) -> (Option<(GiSample, f32)>, u64) {
     let scene = &world.scene;
     // Dimensions as the path tracer's: ω is the BSDF sample of vertex 1 (the primary hit),

@@ -122,6 +122,17 @@ fn jacobian_matches_finite_difference_solid_angles() {
     );
 }
 
+/// A view for the streams of a test's glossy paths: only its seed and sampler matter.
+fn stream_view(camera: &Camera, seed: u64, sampler: SamplerKind) -> View<'_> {
+    View {
+        width: 1,
+        height: 1,
+        seed,
+        camera,
+        sampler,
+    }
+}
+
 /// `(worst |Σ m_i − 1|, cases off by more than 1e-4, cases checked)` of GI's MIS weights on
 /// random sets of real domains of `scene` holding real GI samples.
 fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
@@ -141,10 +152,9 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
         let picked = random_picks(&domains, &mut rng);
         let glossy = initial::GlossyPaths {
             count: settings.glossy_paths,
-            seed: 2021,
+            view: stream_view(&world.scene.cameras[0], 2021, SamplerKind::Independent),
             pixel: case,
             iteration: 0,
-            sampler: SamplerKind::Independent,
         };
         let (r0, _) = initial::initial_reservoir(&world, &tracer, picked[0], &mut rng, &glossy);
         let Some(sample) = r0.sample().filter(|_| r0.is_usable()) else {
@@ -651,10 +661,9 @@ fn a_glossy_sample_point_averages_independent_paths() {
                     sampler: SamplerKind| {
         let glossy = initial::GlossyPaths {
             count,
-            seed: 17,
-            pixel: u64::from(count),
+            view: stream_view(&world.scene.cameras[0], 17, sampler),
+            pixel: count as usize,
             iteration,
-            sampler,
         };
         let mut rng = Rng::new(omega_seed, 0);
         match initial::sample_point(&world, &tracer, domain, &mut rng, &glossy).0 {
@@ -716,10 +725,12 @@ fn a_glossy_sample_point_averages_independent_paths() {
 /// (which draws ω) of every iteration, for both samplers.
 #[test]
 fn glossy_paths_draw_from_streams_of_their_own() {
+    let camera = generate::glossy().cameras[0].clone();
     for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
+        let view = stream_view(&camera, 17, sampler);
         let mut seen = std::collections::HashSet::new();
         for t in 0..64u32 {
-            let mut initial = sampler.sampler(17, 5, Some(STAGE_INITIAL), t);
+            let mut initial = view.stage_sampler(5, STAGE_INITIAL, t);
             assert!(
                 seen.insert(initial.next_f32().to_bits()),
                 "{sampler}: initial {t}"
@@ -727,10 +738,9 @@ fn glossy_paths_draw_from_streams_of_their_own() {
             for k in 0..4 {
                 let glossy = initial::GlossyPaths {
                     count: 4,
-                    seed: 17,
+                    view,
                     pixel: 5,
                     iteration: t,
-                    sampler,
                 };
                 let first = glossy.sampler(k).next_f32().to_bits();
                 assert!(seen.insert(first), "{sampler}: path {k} of iteration {t}");
