@@ -390,14 +390,16 @@ impl<R: Resampling> ReuseFrame<'_, R> {
                         let y = band * REUSE_TILE + dy;
                         for (x, out) in row.iter_mut().enumerate().skip(x0).take(REUSE_TILE) {
                             let pixel = y * width + x;
-                            *out = canonical[pixel];
                             let mut kept = X::default();
-                            if let Some(domain) = &self.domains[pixel] {
-                                if let Some((r, n, e)) = reuse(pixel, x as u32, y as u32, domain) {
-                                    *out = r;
-                                    rays += n;
-                                    kept = e;
-                                }
+                            let reused = self.domains[pixel]
+                                .as_ref()
+                                .and_then(|domain| reuse(pixel, x as u32, y as u32, domain));
+                            if let Some((r, n, e)) = reused {
+                                *out = r;
+                                rays += n;
+                                kept = e;
+                            } else {
+                                *out = canonical[pixel];
                             }
                             if let Some(slot) = extra.get_mut(dy * width + x) {
                                 *slot = kept;

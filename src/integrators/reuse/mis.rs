@@ -66,9 +66,13 @@ struct Targets<'t, 'a, R: Resampling> {
     /// Whether input j's domain's target includes visibility.
     filtered: [bool; MAX_INPUTS],
     cache: [[f32; MAX_INPUTS]; MAX_INPUTS],
-    /// `shift_{i→0}(y_i)`, the samples as the canonical domain receives them, with their
-    /// target `T_0` (without the Jacobian).
-    at_canonical: [Option<(R::Sample, f32)>; MAX_INPUTS],
+    /// `T_0(shift_{i→0}(y_i))`, the target at the canonical domain of the samples as it
+    /// receives them (without the Jacobian), where the shift exists.
+    at_canonical: [Option<f32>; MAX_INPUTS],
+    /// The last sample shifted into the canonical domain, `(i, shift_{i→0}(y_i))`: `combine`
+    /// merges input i's right after evaluating `T̃_0(y_i)`, so one slot (rather than a copy of
+    /// every input's sample) is all it needs.
+    last_at_canonical: Option<(usize, R::Sample)>,
     counters: MisCounters,
 }
 
@@ -87,6 +91,7 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
             filtered: flags,
             cache: [[-1.0; MAX_INPUTS]; MAX_INPUTS],
             at_canonical: [None; MAX_INPUTS],
+            last_at_canonical: None,
             counters: MisCounters::default(),
         }
     }
@@ -97,9 +102,10 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
         if cached >= 0.0 {
             return cached;
         }
-        let value = match self.inputs[i].reservoir.sample() {
+        let inputs = self.inputs;
+        let value = match &inputs[i].reservoir.reservoir.y {
             None => 0.0,
-            Some(y) => self.evaluate(j, i, &y),
+            Some(y) => self.evaluate(j, i, y),
         };
         self.cache[j][i] = value;
         value
@@ -112,7 +118,8 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
         if j == i && (!self.filtered[j] || input.reservoir.visible) {
             let p_hat = input.reservoir.reservoir.p_hat;
             if j == 0 {
-                self.at_canonical[0] = Some((*y, p_hat));
+                self.at_canonical[0] = Some(p_hat);
+                self.last_at_canonical = Some((0, *y));
             }
             return p_hat;
         }
@@ -122,13 +129,33 @@ impl<'t, 'a, R: Resampling> Targets<'t, 'a, R> {
         };
         let target = self.visible_target(j, i, &shifted);
         if j == 0 {
-            self.at_canonical[i] = Some((shifted.sample, target));
+            self.at_canonical[i] = Some(target);
+            self.last_at_canonical = Some((i, shifted.sample));
         }
         let value = target * shifted.jacobian;
         if value.is_finite() {
             value
         } else {
             0.0
+        }
+    }
+
+    /// `shift_{i→0}(y_i)`, once `T̃_0(y_i)` has been evaluated (from the slot its evaluation
+    /// filled; shifted again should anything have been shifted into the canonical domain since).
+    fn at_canonical_sample(&self, i: usize) -> Option<R::Sample> {
+        match &self.last_at_canonical {
+            Some((k, y)) if *k == i => Some(*y),
+            _ => {
+                let input = &self.inputs[i];
+                let y = input.reservoir.reservoir.y.as_ref()?;
+                if i == 0 {
+                    return Some(*y);
+                }
+                let shifted = self
+                    .technique
+                    .shift(y, input.domain, self.inputs[0].domain)?;
+                Some(shifted.sample)
+            }
         }
     }
 
@@ -166,10 +193,17 @@ pub fn combine<R: Resampling>(
     let n = inputs.len().min(MAX_INPUTS);
     let inputs = &inputs[..n];
     let mode = params.bias_correction;
+    let mut out = PixelReservoir::default();
+    if !inputs.iter().any(|r| r.reservoir.is_usable()) {
+        // Nothing to resample: the confidences add up, as below, and no sample is chosen.
+        for input in inputs {
+            out.reservoir.m += input.confidence;
+        }
+        return (out, MisCounters::default(), ShadingPicks::default());
+    }
     // The 1/M mode never traces visibility: its target is the unshadowed p̂.
     let mut t = Targets::new(technique, inputs, mode != BiasCorrection::None);
     let c_total: f32 = inputs.iter().map(|r| r.confidence).sum();
-    let mut out = PixelReservoir::default();
     let mut selected = None;
     let mut weights = [0.0f32; MAX_INPUTS];
     for (i, input) in inputs.iter().enumerate() {
@@ -191,8 +225,13 @@ pub fn combine<R: Resampling>(
         if w > 0.0 && w.is_finite() && t.at_canonical[i].is_some() {
             weights[i] = w;
         }
-        match t.at_canonical[i] {
-            Some((y, _)) if w > 0.0 => {
+        let y = if w > 0.0 && t.at_canonical[i].is_some() {
+            t.at_canonical_sample(i)
+        } else {
+            None
+        };
+        match y {
+            Some(y) => {
                 if out.reservoir.merge(y, w, input.confidence, rng.next_f32()) {
                     selected = Some(i);
                 }
@@ -206,9 +245,7 @@ pub fn combine<R: Resampling>(
         }
     }
     // The target at q of the selected sample shift_{i→q}(y_i) (W divides by T_q, not T̃_q).
-    let target_y = selected
-        .and_then(|i| t.at_canonical[i])
-        .map_or(0.0, |(_, target)| target);
+    let target_y = selected.and_then(|i| t.at_canonical[i]).unwrap_or(0.0);
     out.reservoir.finalize(target_y);
     if out.reservoir.y.is_none() {
         out.reservoir.big_w = 0.0;
@@ -229,7 +266,7 @@ pub fn combine<R: Resampling>(
             } else {
                 k
             };
-            let target = t.at_canonical[i].map_or(0.0, |(_, target)| target);
+            let target = t.at_canonical[i].unwrap_or(0.0);
             let weight = k as f32 * w_sum / (n as f32 * target);
             if !(weight > 0.0 && weight.is_finite()) {
                 // A weight that overflows: no picks, the reservoir's sample is shaded instead.
