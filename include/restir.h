@@ -230,7 +230,7 @@ typedef struct restir_gi_settings {
   // 4 (1 shades the reservoir's sample alone). Default 3. (Appended in version 2: a caller
   // whose `struct_size` ends before it gets the default.)
   uint32_t shading_samples;
-  // Paths continued from a sharply glossy sample point (GGX α below 0.08), whose mean is its
+  // Paths continued from a sharply glossy sample point (GGX α below 0.016), whose mean is its
   // light, 1 to 16. Default 4. (Appended in version 3: a caller whose `struct_size` ends
   // before it gets the default, where libraries before version 3 traced one path.)
   uint32_t glossy_paths;

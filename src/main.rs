@@ -224,7 +224,7 @@ settings_args! { GiArgs for RestirGiSettings {
     /// ReSTIR GI: samples the last spatial pass picks among its inputs for shading (1 to 4;
     /// 1 shades the reservoir's sample alone).
     gi_shading_samples => shading_samples: u32,
-    /// ReSTIR GI: paths continued from a sharply glossy sample point (GGX α below 0.08), whose
+    /// ReSTIR GI: paths continued from a sharply glossy sample point (GGX α below 0.016), whose
     /// mean is its light (1 to 16; such a sample is never shared with other pixels).
     gi_glossy_paths => glossy_paths: u32,
     /// ReSTIR GI: MIS weights of reuse: none, talbot or pairwise.

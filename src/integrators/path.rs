@@ -48,10 +48,8 @@ impl Default for PathSettings {
 pub(crate) mod vertex_dims {
     /// The light choice of next-event estimation; the point on the light follows it.
     pub const LIGHT_CHOICE: u32 = 0;
-    /// The BSDF lobe.
+    /// The BSDF lobe; the direction within it follows.
     pub const BSDF_LOBE: u32 = 2;
-    /// The BSDF direction, drawn right after the lobe.
-    pub const BSDF_DIRECTION: u32 = 3;
     /// Russian roulette.
     pub const ROULETTE: u32 = 4;
     /// Dimensions per vertex.
@@ -136,6 +134,7 @@ impl<'w> PathTracer<'w> {
             mut prev_p,
             mut prev_n,
             hit: mut known_hit,
+            mut count_emission,
         } = state;
         if depth > self.settings.max_depth {
             return out;
@@ -149,7 +148,7 @@ impl<'w> PathTracer<'w> {
                         // The ray escapes: the environment's light along it.
                         if let Some(point) = world.lights.environment_point(ray.dir.normalize()) {
                             let le = world.lights.radiance(scene, &point, -point.p);
-                            if le != Vec3::ZERO {
+                            if le != Vec3::ZERO && count_emission {
                                 let weight = self.emission_weight(
                                     depth,
                                     prev_pdf_bsdf,
@@ -175,7 +174,12 @@ impl<'w> PathTracer<'w> {
             }
 
             // Emission seen by this ray.
-            if let Some(light) = world.lights.light_of_hit(si.instance, si.prim) {
+            let counted = std::mem::replace(&mut count_emission, true);
+            if let Some(light) = world
+                .lights
+                .light_of_hit(si.instance, si.prim)
+                .filter(|_| counted)
+            {
                 if let Some(point) = world.lights.triangle_point(light, si.bary) {
                     let le = world.lights.radiance(scene, &point, wo);
                     if le != Vec3::ZERO {
@@ -273,14 +277,16 @@ impl PathTracer<'_> {
         if depth == 0 {
             return 1.0;
         }
-        let prev = LightContext {
-            p: prev_p,
-            n: prev_n,
-        };
-        let lights = &self.world.lights;
-        let pdf_light = self.sampler.pmf(prev, point.light)
-            * lights.pdf_li_solid_angle(point.light, prev_p, point);
+        let pdf_light = self.light_pdf(prev_p, prev_n, point);
         power_heuristic(1, prev_pdf_bsdf, 1, pdf_light)
+    }
+
+    /// The solid-angle density with which next-event estimation at `p` (normal `n`, the light
+    /// sampler's context) draws the light point `point`.
+    pub(crate) fn light_pdf(&self, p: Vec3, n: Option<Vec3>, point: &LightPoint) -> f32 {
+        let lights = &self.world.lights;
+        self.sampler.pmf(LightContext { p, n }, point.light)
+            * lights.pdf_li_solid_angle(point.light, p, point)
     }
 }
 
@@ -304,6 +310,9 @@ pub(crate) struct PathState {
     pub prev_n: Option<Vec3>,
     /// The hit of `ray` when it has been traced already.
     pub hit: Option<Hit>,
+    /// Whether emission found by `ray` counts (false where the caller weighs it itself; later
+    /// vertices' always does).
+    pub count_emission: bool,
 }
 
 impl PathState {
@@ -317,6 +326,7 @@ impl PathState {
             prev_p: ray.origin,
             prev_n: None,
             hit: None,
+            count_emission: true,
         }
     }
 }

@@ -175,13 +175,6 @@ impl Bsdf {
         }
     }
 
-    /// The value of a Lambertian BRDF ([`SurfaceParams::is_lambertian`]) for any two
-    /// directions above its shading normal, without building its frame: what
-    /// [`Bsdf::eval`] gives there, bit for bit. `None` for any other BRDF.
-    pub fn lambertian_value(params: &SurfaceParams) -> Option<Vec3> {
-        params.is_lambertian().then(|| params.base_color / PI)
-    }
-
     /// No specular layer and no metal: the BRDF is `base_color / π`.
     #[inline]
     fn is_lambertian(&self) -> bool {
@@ -324,6 +317,17 @@ impl Bsdf {
         self.pdf_local(self.frame.to_local(wo), self.frame.to_local(wi))
     }
 
+    /// The local ωi the lobe `u_lobe` picks for the local `wo` (above the hemisphere), before
+    /// any test of the hemisphere: a GGX reflection may fall below it.
+    fn sample_local(&self, wo_local: Vec3, u_lobe: f32, u: Vec2) -> Vec3 {
+        if u_lobe < self.specular_probability(wo_local) {
+            let h = sample_ggx_vndf(self.alpha, wo_local, u);
+            2.0 * wo_local.dot(h) * h - wo_local
+        } else {
+            sample_cosine_hemisphere(u)
+        }
+    }
+
     /// Samples ωi for `wo`: `u_lobe` picks the lobe, `u` the direction within it. `None` when
     /// `wo` is below the shading hemisphere or the sampled direction is not above it.
     pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
@@ -331,18 +335,36 @@ impl Bsdf {
         if wo_local.z <= 0.0 {
             return None;
         }
-        let wi_local = if u_lobe < self.specular_probability(wo_local) {
-            let h = sample_ggx_vndf(self.alpha, wo_local, u);
-            2.0 * wo_local.dot(h) * h - wo_local
-        } else {
-            sample_cosine_hemisphere(u)
-        };
+        let wi_local = self.sample_local(wo_local, u_lobe, u);
         if wi_local.z <= 0.0 {
             return None;
         }
         let wi = self.frame.to_world(wi_local).normalize();
         // Density and value through the public functions, so that both agree exactly.
         let pdf_solid_angle = self.pdf_solid_angle(wo, wi);
+        self.sampled(wo, wi, pdf_solid_angle)
+    }
+
+    /// [`Bsdf::sample`] without its failures: where ωo is above the shading hemisphere, a GGX
+    /// reflection that falls below it is mirrored back into it (local z → −z), so the density,
+    /// [`Bsdf::pdf_folded_with`], integrates to one over the hemisphere. ReSTIR GI's
+    /// reconnection needs a density every domain can evaluate in closed form, failures included
+    /// (docs/restir.md §11). `None` only when `wo` is below the hemisphere (or for a direction
+    /// exactly in its plane, of probability zero).
+    pub fn sample_folded(&self, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
+        let wo_local = self.frame.to_local(wo);
+        if wo_local.z <= 0.0 {
+            return None;
+        }
+        let mut wi_local = self.sample_local(wo_local, u_lobe, u);
+        wi_local.z = wi_local.z.abs();
+        let wi = self.frame.to_world(wi_local).normalize();
+        let pdf = self.pdf_folded_with(&self.wo_terms(wo_local), wi);
+        self.sampled(wo, wi, pdf)
+    }
+
+    /// The sample of `wi` with density `pdf_solid_angle` (`None` unless positive and finite).
+    fn sampled(&self, wo: Vec3, wi: Vec3, pdf_solid_angle: f32) -> Option<BsdfSample> {
         if !(pdf_solid_angle > 0.0 && pdf_solid_angle.is_finite()) {
             return None;
         }
@@ -351,6 +373,26 @@ impl Bsdf {
             f: self.eval(wo, wi),
             pdf_solid_angle,
         })
+    }
+
+    /// Solid-angle density of [`Bsdf::sample_folded`] for the ωo of `terms` (local) and a
+    /// world-space `wi`: [`Bsdf::pdf_with`]'s, plus the GGX reflection density of the mirror
+    /// image of ωi below the hemisphere, which the sampler folds onto ωi.
+    pub fn pdf_folded_with(&self, terms: &WoTerms, wi: Vec3) -> f32 {
+        let wi = self.frame.to_local(wi);
+        let pdf = self.pdf_with_local(terms, wi);
+        let wo = terms.wo;
+        if pdf <= 0.0 || terms.p_spec <= 0.0 {
+            return pdf;
+        }
+        // The reflection about h of ωo reaches the mirror image for h = normalize(ωo + ω̄)
+        // (a microfacet normal only when above the hemisphere and facing ωo).
+        let h = (wo + Vec3::new(wi.x, wi.y, -wi.z)).normalize_or_zero();
+        if h.z > 0.0 && wo.dot(h) > 0.0 {
+            pdf + terms.p_spec * terms.g1 * ggx_d(self.alpha, h.z) / (4.0 * wo.z)
+        } else {
+            pdf
+        }
     }
 }
 
@@ -606,6 +648,81 @@ mod tests {
         assert!(
             outcome.check(SIGNIFICANCE, 1).is_err(),
             "a wrong lobe probability passed: {outcome:?}"
+        );
+    }
+
+    #[test]
+    fn folded_sampling_never_fails_and_its_pdf_integrates_to_one() {
+        // Every case of `CASES` (rough and grazing ones lose up to a third of their reflections
+        // below the horizon with `sample`): the folded sampler returns a direction each time,
+        // with the density `pdf_folded_with` gives it, and that density integrates to one.
+        let mut rng = Rng::new(5, 0);
+        for &(r, m, s, theta) in &CASES {
+            let bsdf = Bsdf::new(&params(0.7, m, r, s), normal());
+            let wo = dir(theta.to_radians(), 0.3);
+            let terms = bsdf.wo_terms(bsdf.to_local(wo));
+            for _ in 0..20_000 {
+                let bs = bsdf
+                    .sample_folded(wo, rng.next_f32(), rng.next_vec2())
+                    .unwrap_or_else(|| {
+                        panic!("r {r}, m {m}, θo {theta}°: the folded sampler failed")
+                    });
+                assert_eq!(bs.pdf_solid_angle, bsdf.pdf_folded_with(&terms, bs.wi));
+                assert_eq!(bs.f, bsdf.eval(wo, bs.wi));
+            }
+            let (integral, sigma) = hemisphere_integral(&mut rng, 400_000, |wi| {
+                bsdf.pdf_folded_with(&terms, wi) as f64
+            });
+            assert!(
+                (integral - 1.0).abs() < 4.0 * sigma + 1e-4,
+                "roughness {r}, metallic {m}, θo {theta}°: ∫ pdf dω = {integral} ± {sigma}, expected 1"
+            );
+        }
+    }
+
+    #[test]
+    fn chi2_folded_sample_matches_its_pdf() {
+        let grid = SphereGrid::new(24, 48).with_sub(4);
+        let frame = Frame::from_normal(normal());
+        for &(r, m, s, theta) in &CASES {
+            let bsdf = Bsdf::new(&params(0.7, m, r, s), normal());
+            let wo = dir(theta.to_radians(), 1.1);
+            let terms = bsdf.wo_terms(bsdf.to_local(wo));
+            let mut rng = Rng::new(0xF01D, (r * 100.0) as u64 + theta as u64);
+            let outcome = grid.test(
+                400_000,
+                |_| {
+                    bsdf.sample_folded(wo, rng.next_f32(), rng.next_vec2())
+                        .map(|bs| frame.to_local(bs.wi))
+                },
+                |w| bsdf.pdf_folded_with(&terms, frame.to_world(w)) as f64,
+            );
+            if let Err(msg) = outcome.check(SIGNIFICANCE, CASES.len() as u32) {
+                panic!("roughness {r}, metallic {m}, specular {s}, θo {theta}°: {msg}");
+            }
+        }
+    }
+
+    #[test]
+    fn chi2_catches_an_unfolded_pdf() {
+        // The folded sampler against the unfolded density, at a grazing ωo where a fifth of the
+        // reflections fold: must fail.
+        let grid = SphereGrid::new(24, 48).with_sub(4);
+        let frame = Frame::from_normal(normal());
+        let bsdf = Bsdf::new(&params(0.7, 1.0, 0.5, 1.0), normal());
+        let wo = dir(80f32.to_radians(), 0.0);
+        let mut rng = Rng::new(0xBAD, 1);
+        let outcome = grid.test(
+            400_000,
+            |_| {
+                bsdf.sample_folded(wo, rng.next_f32(), rng.next_vec2())
+                    .map(|bs| frame.to_local(bs.wi))
+            },
+            |w| bsdf.pdf_solid_angle(wo, frame.to_world(w)) as f64,
+        );
+        assert!(
+            outcome.check(SIGNIFICANCE, 1).is_err(),
+            "the unfolded density passed: {outcome:?}"
         );
     }
 

@@ -1,10 +1,11 @@
 //! GI stage 2, the initial sample (Ouyang et al. 2021 §4.1; docs/restir.md §11): one direction
 //! ω per pixel sampled from the BSDF at the primary hit (density p(ω) in solid angle), traced
-//! to its sample point x_s; there, one next-event estimate and one cosine-sampled path
-//! continued to the maximum depth give the light leaving x_s ([`GiSample`]). A sharply glossy x_s
-//! instead continues [`GlossyPaths::count`] paths as the path tracer would and keeps their
-//! mean (splitting, docs/restir.md §11). The reservoir holds the sample with `W = 1 / p(ω)`
-//! (RIS of one candidate), confidence 1, and is known to be visible. A ray that escapes, a
+//! to its sample point x_s; there, one next-event estimate and one path continued to the
+//! maximum depth from a folded BSDF sample give the light leaving x_s ([`GiSample`],
+//! [`continuations`]). A sharply glossy x_s instead continues [`GlossyPaths::count`] paths as
+//! the path tracer would and keeps their mean (splitting, docs/restir.md §11). The reservoir
+//! holds the sample with `W = 1 / p`, p its density in its measure (p(ω), times p_l · q(ω_b)
+//! for a reconnectable one), as RIS of one candidate, confidence 1, and is known to be visible. A ray that escapes, a
 //! direction the BSDF cannot reflect into or a sample point that leaves no light gives an empty
 //! reservoir of confidence 1.
 
@@ -16,13 +17,11 @@ use crate::integrators::domain::{target_of, Domain};
 use crate::integrators::iteration::View;
 use crate::integrators::path::{vertex_dimension, vertex_dims, PathState, PathTracer};
 use crate::lights::{LightContext, LightSampler};
+use crate::materials::{Bsdf, SurfaceParams};
 use crate::sampling::sampler::{PixelSampler, Sampler};
-use crate::sampling::warp::{
-    pdf_cosine_hemisphere, power_heuristic, sample_cosine_hemisphere, Frame,
-};
-use crate::world::{offset_origin, World};
+use crate::world::{offset_origin, SurfaceInteraction, World};
 
-use super::sample::{is_fixed, Continuation, GiSample, Outgoing};
+use super::sample::{is_fixed, BsdfPath, GiSample, LightSample, Outgoing};
 use super::shift::GiReservoir;
 use super::{STAGE_GLOSSY, STAGE_INITIAL};
 
@@ -121,8 +120,9 @@ pub(crate) fn initial_reservoir(
     (r, rays)
 }
 
-/// Samples ω from the domain's BSDF and builds the sample at its first hit, with the
-/// solid-angle density of ω; `None` without one. Also returns the rays traced.
+/// Samples ω from the domain's BSDF and builds the sample at its first hit, with its density
+/// in its measure (docs/restir.md §11: ω's in solid angle, times the continuations' `p_l · q`
+/// for a reconnectable sample point); `None` without one. Also returns the rays traced.
 pub(super) fn sample_point(
     world: &World,
     tracer: &PathTracer<'_>,
@@ -153,6 +153,7 @@ pub(super) fn sample_point(
     let mut rays = 1u64;
     let si = world.surface(&ray, &hit);
     let wo = -bs.wi;
+    let pdf_omega = bs.pdf_solid_angle;
     let (ns, ng) = si.facing(wo);
     let Some(material) = scene.materials.get(si.material as usize) else {
         return (None, rays);
@@ -170,6 +171,7 @@ pub(super) fn sample_point(
             prev_p: domain.p,
             prev_n: Some(domain.ng),
             hit: Some(hit),
+            count_emission: true,
         };
         let count = glossy.count;
         let mut l = Vec3::ZERO;
@@ -193,72 +195,149 @@ pub(super) fn sample_point(
         };
         return (Some((y, bs.pdf_solid_angle)), rays);
     }
-    let mut paths = [Continuation {
-        wi: Vec3::Z,
-        r: Vec3::ZERO,
-    }; 2];
-
-    // Next-event estimation at x_s, MIS against the cosine-sampled continuation. Nothing here
-    // may depend on the direction toward the primary hit (not even whether the BSDF at x_s
-    // reflects the light toward it), or the shift would not be exact.
-    let sampler: &dyn LightSampler = tracer.light_sampler();
-    rng.start_dimension(vertex_dimension(2) + vertex_dims::LIGHT_CHOICE);
-    let ctx = LightContext::surface(si.p, ng);
-    if let Some(chosen) = sampler.sample(ctx, rng.next_selection()) {
-        let u = rng.next_vec2();
-        if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
-            let cos = ls.wi.dot(ns);
-            if ls.wi.dot(ng) > 0.0 && cos > 0.0 {
-                rays += 1;
-                if world.light_visible(si.p, ng, &ls.point, ls.wi, ls.dist) {
-                    let pdf_light = chosen.pmf * ls.pdf_solid_angle;
-                    let weight = if ls.is_delta {
-                        1.0
-                    } else {
-                        power_heuristic(1, pdf_light, 1, pdf_cosine_hemisphere(cos))
-                    };
-                    let r = ls.li * (cos * weight / pdf_light);
-                    if r.is_finite() {
-                        paths[0] = Continuation { wi: ls.wi, r };
-                    }
-                }
-            }
-        }
-    }
-
-    // The path continued in a cosine-sampled direction. Its throughput starts at 1 at x_s (and
-    // Russian roulette with it): one that held the BSDF at x_s would depend on the direction
-    // toward the primary hit and break the exactness of the shift.
-    rng.start_dimension(vertex_dimension(2) + vertex_dims::BSDF_DIRECTION);
-    let local = sample_cosine_hemisphere(rng.next_vec2());
-    let wi = Frame::from_normal(ns).to_world(local).normalize();
-    let q = pdf_cosine_hemisphere(local.z);
-    if wi.dot(ng) > 0.0 && q > 0.0 {
-        let state = PathState {
-            ray: Ray::new(si.spawn_origin(wi), wi, f32::INFINITY),
-            depth: 2,
-            beta: Vec3::ONE,
-            prev_pdf_bsdf: q,
-            prev_p: si.p,
-            prev_n: Some(ng),
-            hit: None,
-        };
-        let traced = tracer.trace(state, rng, None);
-        rays += traced.rays;
-        let l = traced.radiance;
-        if l != Vec3::ZERO && l.is_finite() {
-            paths[1] = Continuation {
-                wi,
-                r: l * (local.z / q),
-            };
-        }
-    }
+    let (outgoing, traced) = continuations(world, tracer, &si, ns, ng, &surface, wo, rng);
+    rays += traced;
+    let Some((outgoing, density)) = outgoing else {
+        return (None, rays);
+    };
     let y = GiSample {
         p: si.p,
         ng,
         ns,
         surface,
-        outgoing: Outgoing::Reconnectable(paths),
+        outgoing,
     };
-    (Some((y, bs.pdf_solid_angle)), rays)
+    // The density of the sample in its measure: ω's, then p_l's and q's (§11).
+    (Some((y, pdf_omega * density)), rays)
+}
+
+/// The continuations of a reconnectable sample point at `si` (facing normals `ns`, `ng`,
+/// material `surface`) found from the direction `wo` (toward the domain, away from x_s):
+/// next-event estimation and one path from the folded BSDF sample for `wo`
+/// ([`Outgoing::Reconnectable`]), with their density in the sample's measure, `p_l · q(ω_b)`
+/// (docs/restir.md §11); `None` where `wo` lies below the shading normal. Also returns the rays
+/// traced.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn continuations(
+    world: &World,
+    tracer: &PathTracer<'_>,
+    si: &SurfaceInteraction,
+    ns: Vec3,
+    ng: Vec3,
+    surface: &SurfaceParams,
+    wo: Vec3,
+    rng: &mut impl Sampler,
+) -> (Option<(Outgoing, f32)>, u64) {
+    let scene = &world.scene;
+    let mut rays = 0u64;
+    // Next-event estimation at x_s and a BSDF-sampled continuation, kept apart with what
+    // another domain needs to weigh them again for its own direction toward x_s (the BSDF
+    // value, the folded density and the MIS weights at x_s: `GiSample::outgoing_toward`;
+    // docs/restir.md §11). Nothing stored here may depend on the direction toward this primary
+    // hit but the continuation's direction, whose density every domain evaluates.
+    let sampler: &dyn LightSampler = tracer.light_sampler();
+    rng.start_dimension(vertex_dimension(2) + vertex_dims::LIGHT_CHOICE);
+    let ctx = LightContext::surface(si.p, ng);
+    let mut light = None;
+    if let Some(chosen) = sampler.sample(ctx, rng.next_selection()) {
+        let u = rng.next_vec2();
+        if let Some(ls) = world.lights.sample_li(scene, chosen.light, si.p, u) {
+            let pdf = chosen.pmf * ls.pdf_solid_angle;
+            let mut li = Vec3::ZERO;
+            if ls.wi.dot(ng) > 0.0 && ls.wi.dot(ns) > 0.0 {
+                rays += 1;
+                if world.light_visible(si.p, ng, &ls.point, ls.wi, ls.dist) {
+                    li = ls.li;
+                }
+            }
+            if pdf > 0.0 && pdf.is_finite() && li.is_finite() {
+                light = Some(LightSample {
+                    wi: ls.wi,
+                    li,
+                    pdf,
+                    is_delta: ls.is_delta,
+                });
+            }
+        }
+    }
+
+    // The continuation, drawn by the folded sampler (which never fails, so that its density is
+    // the one every domain evaluates). Its throughput starts at 1 at x_s (and Russian roulette
+    // with it): one that held the BSDF at x_s would depend on the direction toward the primary
+    // hit.
+    let bsdf = Bsdf::new(surface, ns);
+    rng.start_dimension(vertex_dimension(2) + vertex_dims::BSDF_LOBE);
+    let u_lobe = rng.next_f32();
+    let u = rng.next_vec2();
+    let Some(b) = bsdf.sample_folded(wo, u_lobe, u) else {
+        // ω toward the primary hit lies below x_s's shading normal: no light leaves toward
+        // it, nor toward any domain the shift could take the sample to (docs/restir.md §11).
+        return (None, rays);
+    };
+    let q = b.pdf_solid_angle;
+    let mut path = BsdfPath {
+        wi: b.wi,
+        le: Vec3::ZERO,
+        pdf_light: 0.0,
+        rest: Vec3::ZERO,
+    };
+    if b.wi.dot(ng) > 0.0 {
+        let ray = Ray::new(si.spawn_origin(b.wi), b.wi, f32::INFINITY);
+        rays += 1;
+        let hit = world.intersect(&ray);
+        // The emission found first, weighed by `outgoing_toward` for each domain.
+        let point = match &hit {
+            Some(hit) => {
+                let next = world.surface(&ray, hit);
+                world
+                    .lights
+                    .light_of_hit(next.instance, next.prim)
+                    .and_then(|l| world.lights.triangle_point(l, next.bary))
+            }
+            None => world.lights.environment_point(b.wi),
+        };
+        if let Some(point) = point {
+            let le = world.lights.radiance(scene, &point, -b.wi);
+            let pdf_light = tracer.light_pdf(si.p, Some(ng), &point);
+            if le != Vec3::ZERO && le.is_finite() && pdf_light.is_finite() {
+                path.le = le;
+                path.pdf_light = pdf_light;
+            }
+        }
+        if let Some(hit) = hit {
+            let state = PathState {
+                ray,
+                depth: 2,
+                beta: Vec3::ONE,
+                prev_pdf_bsdf: q,
+                prev_p: si.p,
+                prev_n: Some(ng),
+                hit: Some(hit),
+                count_emission: false,
+            };
+            let traced = tracer.trace(state, rng, None);
+            rays += traced.rays;
+            if traced.radiance.is_finite() {
+                path.rest = traced.radiance;
+            }
+        }
+    }
+    let outgoing = Outgoing::Reconnectable { light, path };
+    let density = light.map_or(1.0, |s| s.pdf) * q;
+    if surface.is_lambertian() {
+        // The same light toward every direction above the shading normal (ω toward this
+        // primary hit is one), so it is weighed here once, in the measure without the
+        // continuations' common density.
+        let y = GiSample {
+            p: si.p,
+            ng,
+            ns,
+            surface: *surface,
+            outgoing,
+        };
+        let l = y.outgoing_toward(wo) / density;
+        let l = if l.is_finite() { l } else { Vec3::ZERO };
+        return (Some((Outgoing::Diffuse(l), 1.0)), rays);
+    }
+    (Some((outgoing, density)), rays)
 }

@@ -5,9 +5,10 @@
 //! ReSTIR DI for the direct light at the primary hits; GI adds, per iteration,
 //! [`RestirGi::resample`]:
 //! 2. `initial`: one BSDF-sampled direction per pixel traced to its sample point x_s, the light
-//!    leaving x_s estimated by next-event estimation there and a cosine-sampled path continued
-//!    to the maximum depth ([`GiSample`]); a sharply glossy x_s is path-traced with BSDF sampling
-//!    instead, `glossy_paths` times, and never shifted ([`Outgoing::Fixed`]);
+//!    leaving x_s estimated by next-event estimation there and a path continued to the maximum
+//!    depth from a BSDF sample at x_s, kept so that every domain can weigh them for its own
+//!    direction ([`GiSample`]); a sharply glossy x_s is path-traced instead, `glossy_paths`
+//!    times, and never shifted ([`Outgoing::Fixed`]);
 //! 3. [`temporal`](crate::integrators::reuse::temporal) and
 //! 4. [`spatial`](crate::integrators::reuse::spatial) reuse: the generic passes with the
 //!    reconnection shift of `shift` (its Jacobian, its reconnection shadow rays);
@@ -52,7 +53,7 @@ use super::path::PathTracer;
 use super::reuse::frame::{Reservoirs, Surfaces};
 use super::reuse::ReuseParams;
 
-pub use sample::{Continuation, GiSample, Outgoing};
+pub use sample::{BsdfPath, GiSample, LightSample, Outgoing};
 pub use settings::{RestirGiError, RestirGiSettings, MAX_GLOSSY_PATHS};
 pub use shift::GiReservoir;
 pub use stats::{RestirGiPassSeconds, RestirGiStats};

@@ -42,7 +42,7 @@ pub struct RestirGiSettings {
     /// [`MAX_SHADING_SAMPLES`](crate::integrators::reuse::MAX_SHADING_SAMPLES); 1 shades the
     /// reservoir's sample alone; docs/restir.md §10).
     pub shading_samples: u32,
-    /// Paths continued from a sharply glossy sample point (a specular lobe of GGX α below 0.08,
+    /// Paths continued from a sharply glossy sample point (a specular lobe of GGX α below 0.016,
     /// the fixed ones of docs/restir.md §11), whose mean is its light (1 to
     /// [`MAX_GLOSSY_PATHS`]; docs/restir.md §11): such a sample is never shared, so this is
     /// the only way to give it more than one path per iteration.

@@ -23,6 +23,7 @@ use crate::integrators::reuse::BiasCorrection;
 use crate::integrators::{PathSettings, RestirDiSettings};
 use crate::materials::SurfaceParams;
 use crate::sampling::sampler::{Sampler, SamplerKind};
+use crate::sampling::warp::power_heuristic;
 use crate::sampling::Rng;
 use crate::scene::{generate, Camera, Scene};
 
@@ -49,12 +50,15 @@ fn lambert_sample(p: Vec3, n: Vec3) -> GiSample {
             specular: 0.0,
             specular_color: Vec3::ONE,
         },
-        outgoing: Outgoing::Reconnectable(
-            [Continuation {
+        outgoing: Outgoing::Reconnectable {
+            light: None,
+            path: BsdfPath {
                 wi: n,
-                r: Vec3::ONE,
-            }; 2],
-        ),
+                le: Vec3::ZERO,
+                pdf_light: 0.0,
+                rest: Vec3::ONE,
+            },
+        },
     }
 }
 
@@ -186,7 +190,7 @@ fn weight_sums(scene: Scene, mode: BiasCorrection) -> (f32, usize, usize) {
     (tally.worst, tally.off, tally.checked)
 }
 
-/// The glossy scene with its metal floor polished (roughness 0.14, GGX α 0.0196, below
+/// The glossy scene with its metal floor polished (roughness 0.12, GGX α 0.0144, below
 /// [`FIXED_MAX_ALPHA`](super::sample::FIXED_MAX_ALPHA)): sample points on it are fixed.
 fn polished_floor() -> Scene {
     let mut scene = generate::glossy();
@@ -195,7 +199,7 @@ fn polished_floor() -> Scene {
         .iter_mut()
         .find(|m| m.metallic == 1.0)
         .expect("the glossy scene's metal floor");
-    floor.roughness = 0.14;
+    floor.roughness = 0.12;
     scene
 }
 
@@ -407,7 +411,7 @@ fn check_metal_floor(name: &str, scene: Scene) {
     let configs = vec![config(Pairwise, true, 5, 1)];
     let budget = Budget {
         runs: 10 * RUNS,
-        ref_spp: 6 * REF_SPP,
+        ref_spp: 9 * REF_SPP,
         ..Budget::at(2, Layer::Indirect)
     };
     check_scene(name, scene, budget, configs, false);
@@ -777,4 +781,170 @@ fn glossy_paths_draw_from_streams_of_their_own() {
             }
         }
     }
+}
+
+/// One estimate of the light a sample point's continuations, drawn for another direction,
+/// carry toward `wo_b`: `L̂(wo_b) / (p_l · q(ω_b))` (docs/restir.md §11, eq. (11.4)), or with
+/// `unfolded` the same formula with the sampler's density before folding, which loses the
+/// reflections below the horizon (the negative control).
+fn carried(y: &GiSample, wo_b: Vec3, density: f32, unfolded: bool) -> Vec3 {
+    if !unfolded {
+        return y.outgoing_toward(wo_b) / density;
+    }
+    let Outgoing::Reconnectable { light, path } = y.outgoing else {
+        unreachable!("a reconnectable sample point");
+    };
+    let bsdf = crate::materials::Bsdf::new(&y.surface, y.ns);
+    let terms = bsdf.wo_terms(bsdf.to_local(wo_b));
+    let q = |w: Vec3| bsdf.pdf_with(&terms, w);
+    let mut l = Vec3::ZERO;
+    if let Some(s) = light {
+        let w = if s.is_delta {
+            1.0
+        } else {
+            power_heuristic(1, s.pdf, 1, q(s.wi))
+        };
+        l += bsdf.eval(wo_b, s.wi) * s.li * (s.wi.dot(y.ns) * w * q(path.wi));
+    }
+    let w_b = if path.pdf_light > 0.0 {
+        power_heuristic(1, q(path.wi), 1, path.pdf_light)
+    } else {
+        1.0
+    };
+    let carried = path.le * w_b + path.rest;
+    (l + bsdf.eval(wo_b, path.wi) * carried * (path.wi.dot(y.ns) * y.light_pdf())) / density
+}
+
+/// (mean, standard error) of the luminance of `n` draws of `f`.
+fn mean_se(n: usize, mut f: impl FnMut() -> Vec3) -> (f64, f64) {
+    let (mut s1, mut s2) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        let v = crate::integrators::domain::target_of(f()) as f64;
+        s1 += v;
+        s2 += v * v;
+    }
+    let mean = s1 / n as f64;
+    (mean, ((s2 / n as f64 - mean * mean) / n as f64).sqrt())
+}
+
+/// Eq. (11.4) of docs/restir.md §11, on which the reconnection's exactness rests: a sample
+/// point's continuations, drawn for the direction toward the domain that found it, weighed by
+/// `outgoing_toward` for another direction and divided by their density, average to the
+/// radiance the sample point sends that way. The reference is the path tracer's own estimate of
+/// that light (independent paths, BSDF-sampled for the other direction, without folding).
+/// Sample points on the glossy scene's metal floor (α 0.09) and on its Lambertian walls, seen
+/// from two directions 5-15° apart (as neighbours see them), at depth 3, a million draws each;
+/// z-tests at [`Z_LIMIT`] per case and pooled over the cases, which a 1% bias of one sign would
+/// move by more than twice that (checked). Negative control: the same formula with the sampler's
+/// density before folding (which misses the reflections below the horizon) must fail on the
+/// floor. The MIS weights of reuse, whose exactness needs more than eq. (11.4) (§11), are the
+/// scene z-tests' to check.
+#[test]
+fn continuations_carry_the_radiance_toward_other_domains() {
+    use crate::integrators::path::{PathState, PathTracer};
+    let world = crate::world::World::new(generate::glossy()).expect("world");
+    let settings = PathSettings {
+        max_depth: 3,
+        ..PathSettings::default()
+    };
+    let tracer = PathTracer::new(&world, settings);
+    let domains = domain::test_domains(&world);
+    let n = 1_000_000;
+    let (mut checked, mut glossy, mut caught) = (0, 0, 0);
+    let mut rng = Rng::new(11, 3);
+    let (mut z_sum, mut sensitivity) = (0.0, 0.0);
+    for (k, d) in domains.iter().enumerate().step_by(74) {
+        // The primary hit as a sample point seen from the camera (A) and from a direction
+        // turned away from it (B).
+        let wo_a = d.wo;
+        let turn = Vec3::new(0.07, 0.04, -0.05) * (1.0 + (k % 3) as f32);
+        let wo_b = (wo_a + turn).normalize();
+        if wo_b.dot(d.ng) <= 0.0 || wo_a.dot(d.ns) <= 0.0 || wo_b.dot(d.ns) <= 0.0 {
+            continue;
+        }
+        let find = |wo: Vec3| {
+            let ray = crate::embree::Ray::new(d.p + wo * 0.05, -wo, 1.0);
+            world.intersect(&ray).map(|hit| (ray, hit))
+        };
+        let (Some((ray_a, hit_a)), Some((ray_b, hit_b))) = (find(wo_a), find(wo_b)) else {
+            continue;
+        };
+        let si = world.surface(&ray_a, &hit_a);
+        let (ns, ng) = si.facing(wo_a);
+        let material = &world.scene.materials[si.material as usize];
+        let surface = material.resolve(&world.scene.textures, &si.uvs);
+        if sample::is_fixed(&surface) {
+            continue;
+        }
+        let draw = |rng: &mut Rng, unfolded: bool| {
+            let (out, _) =
+                initial::continuations(&world, &tracer, &si, ns, ng, &surface, wo_a, rng);
+            let Some((outgoing, density)) = out else {
+                return Vec3::ZERO;
+            };
+            let y = GiSample {
+                p: si.p,
+                ng,
+                ns,
+                surface,
+                outgoing,
+            };
+            let v = carried(&y, wo_b, density, unfolded);
+            if v.is_finite() {
+                v
+            } else {
+                Vec3::ZERO
+            }
+        };
+        let (got, se_got) = mean_se(n, || draw(&mut rng, false));
+        let (want, se_want) = mean_se(n, || {
+            let state = PathState {
+                ray: ray_b,
+                depth: 1,
+                beta: Vec3::ONE,
+                prev_pdf_bsdf: 1.0,
+                prev_p: ray_b.origin,
+                prev_n: None,
+                hit: Some(hit_b),
+                count_emission: true,
+            };
+            tracer.trace(state, &mut rng, None).indirect
+        });
+        let se = (se_got * se_got + se_want * se_want).sqrt();
+        let z = (got - want) / se;
+        assert!(
+            z.abs() < Z_LIMIT,
+            "domain {k} ({}): carried {got:.5} ± {se_got:.5}, path tracer {want:.5} ± {se_want:.5}, z {z:.2}",
+            if surface.is_lambertian() { "Lambertian" } else { "glossy" }
+        );
+        checked += 1;
+        z_sum += z;
+        sensitivity += 0.01 * want / se;
+        if !surface.is_lambertian() {
+            glossy += 1;
+            let (wrong, se_wrong) = mean_se(n, || draw(&mut rng, true));
+            let z = (wrong - want) / (se_wrong * se_wrong + se_want * se_want).sqrt();
+            caught += usize::from(z.abs() >= Z_LIMIT);
+        }
+    }
+    assert!(
+        checked >= 6 && glossy >= 3,
+        "too few cases: {checked}, {glossy} glossy"
+    );
+    // Pooled over the cases, a bias of 1% of one sign would move the z-score by this much.
+    let root = (checked as f64).sqrt();
+    assert!(
+        sensitivity / root > 2.0 * Z_LIMIT,
+        "too imprecise to see a 1% bias: {:.1}",
+        sensitivity / root
+    );
+    assert!(
+        (z_sum / root).abs() < Z_LIMIT,
+        "pooled z {:.2} over {checked} cases",
+        z_sum / root
+    );
+    assert!(
+        caught > 0,
+        "the unfolded density was caught on none of {glossy} glossy cases"
+    );
 }
