@@ -5,9 +5,9 @@
 //! [`continuations`]). A sharply glossy x_s instead continues [`GlossyPaths::count`] paths as
 //! the path tracer would and keeps their mean (splitting, docs/restir.md §11). The reservoir
 //! holds the sample with `W = 1 / p`, p its density in its measure (p(ω), times p_l · q(ω_b)
-//! for a reconnectable one), as RIS of one candidate, confidence 1, and is known to be visible. A ray that escapes, a
-//! direction the BSDF cannot reflect into or a sample point that leaves no light gives an empty
-//! reservoir of confidence 1.
+//! for a glossy reconnectable one), as RIS of one candidate, confidence 1, and is known to be
+//! visible. A ray that escapes, a direction the BSDF cannot reflect into or a sample point that
+//! leaves no light gives an empty reservoir of confidence 1.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -195,28 +195,20 @@ pub(super) fn sample_point(
         };
         return (Some((y, bs.pdf_solid_angle)), rays);
     }
-    let (outgoing, traced) = continuations(world, tracer, &si, ns, ng, &surface, wo, rng);
+    let (sample, traced) = continuations(world, tracer, &si, ns, ng, &surface, wo, rng);
     rays += traced;
-    let Some((outgoing, density)) = outgoing else {
-        return (None, rays);
-    };
-    let y = GiSample {
-        p: si.p,
-        ng,
-        ns,
-        surface,
-        outgoing,
-    };
     // The density of the sample in its measure: ω's, then p_l's and q's (§11).
-    (Some((y, pdf_omega * density)), rays)
+    let sample = sample.map(|(y, density)| (y, pdf_omega * density));
+    (sample, rays)
 }
 
-/// The continuations of a reconnectable sample point at `si` (facing normals `ns`, `ng`,
-/// material `surface`) found from the direction `wo` (toward the domain, away from x_s):
-/// next-event estimation and one path from the folded BSDF sample for `wo`
-/// ([`Outgoing::Reconnectable`]), with their density in the sample's measure, `p_l · q(ω_b)`
-/// (docs/restir.md §11); `None` where `wo` lies below the shading normal. Also returns the rays
-/// traced.
+/// The reconnectable sample at `si` (facing normals `ns`, `ng`, material `surface`) found from
+/// the direction `wo` (toward the domain, away from x_s): its continuations, next-event
+/// estimation and one path from the folded BSDF sample for `wo` ([`Outgoing::Reconnectable`],
+/// or [`Outgoing::Diffuse`] for a Lambertian x_s), with their density in the sample's measure,
+/// `p_l · q(ω_b)` (1 for [`Outgoing::Diffuse`]; docs/restir.md §11); `None` where `wo` lies
+/// below the shading normal. Also returns the rays traced. For a maximum depth of 2 or more
+/// (below, there is no indirect light and the caller draws no sample).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn continuations(
     world: &World,
@@ -227,7 +219,7 @@ pub(super) fn continuations(
     surface: &SurfaceParams,
     wo: Vec3,
     rng: &mut impl Sampler,
-) -> (Option<(Outgoing, f32)>, u64) {
+) -> (Option<(GiSample, f32)>, u64) {
     let scene = &world.scene;
     let mut rays = 0u64;
     // Next-event estimation at x_s and a BSDF-sampled continuation, kept apart with what
@@ -322,22 +314,21 @@ pub(super) fn continuations(
             }
         }
     }
-    let outgoing = Outgoing::Reconnectable { light, path };
+    let mut y = GiSample {
+        p: si.p,
+        ng,
+        ns,
+        surface: *surface,
+        outgoing: Outgoing::Reconnectable { light, path },
+    };
     let density = light.map_or(1.0, |s| s.pdf) * q;
     if surface.is_lambertian() {
         // The same light toward every direction above the shading normal (ω toward this
         // primary hit is one), so it is weighed here once, in the measure without the
         // continuations' common density.
-        let y = GiSample {
-            p: si.p,
-            ng,
-            ns,
-            surface: *surface,
-            outgoing,
-        };
         let l = y.outgoing_toward(wo) / density;
-        let l = if l.is_finite() { l } else { Vec3::ZERO };
-        return (Some((Outgoing::Diffuse(l), 1.0)), rays);
+        y.outgoing = Outgoing::Diffuse(if l.is_finite() { l } else { Vec3::ZERO });
+        return (Some((y, 1.0)), rays);
     }
-    (Some((outgoing, density)), rays)
+    (Some((y, density)), rays)
 }

@@ -406,11 +406,12 @@ fn gi_converges_to_the_path_tracer_with_hard_shadows() {
 /// The z-test of a scene whose indirect light is mostly reflected by a metal floor: depth 2 (the
 /// sample points' next-event estimates and the emission their paths find) and ten times the
 /// runs, as such light is the noisiest indirect light of the test scenes, for the path tracer
-/// too (relative variance ≈ 55 per path).
-fn check_metal_floor(name: &str, scene: Scene) {
-    let configs = vec![config(Pairwise, true, 5, 1)];
+/// too (relative variance ≈ 55 per path), under `configs`.
+fn check_metal_floor(name: &str, scene: Scene, configs: Vec<(String, RestirGiSettings)>) {
     let budget = Budget {
         runs: 10 * RUNS,
+        // 6x left the polished floor's comparison at a relative standard error of 0.224%, above
+        // the 0.22% the harness requires.
         ref_spp: 9 * REF_SPP,
         ..Budget::at(2, Layer::Indirect)
     };
@@ -419,8 +420,13 @@ fn check_metal_floor(name: &str, scene: Scene) {
 
 #[test]
 fn gi_converges_to_the_path_tracer_on_glossy_surfaces() {
-    // The floor (α 0.09) is reconnected.
-    check_metal_floor("glossy", generate::glossy());
+    // The floor (α 0.09) is reconnected: both unbiased modes, since their weights read the
+    // continuations' densities differently (docs/restir.md §11).
+    check_metal_floor(
+        "glossy",
+        generate::glossy(),
+        vec![config(Pairwise, true, 5, 1), config(Talbot, true, 5, 1)],
+    );
 }
 
 #[test]
@@ -428,7 +434,11 @@ fn gi_converges_to_the_path_tracer_with_fixed_sample_points() {
     // The glossy scene's floor polished below the fixed threshold: its sample points are
     // path-traced, split and never shifted, and the reuse around them must leave the mean
     // alone.
-    check_metal_floor("polished_floor", polished_floor());
+    check_metal_floor(
+        "polished_floor",
+        polished_floor(),
+        vec![config(Pairwise, true, 5, 1)],
+    );
 }
 
 #[test]
@@ -832,7 +842,8 @@ fn mean_se(n: usize, mut f: impl FnMut() -> Vec3) -> (f64, f64) {
 /// `outgoing_toward` for another direction and divided by their density, average to the
 /// radiance the sample point sends that way. The reference is the path tracer's own estimate of
 /// that light (independent paths, BSDF-sampled for the other direction, without folding).
-/// Sample points on the glossy scene's metal floor (α 0.09) and on its Lambertian walls, seen
+/// Sample points on the glossy scene's surfaces (its metal floor of α 0.09, its dielectric sphere
+/// of α 0.25 and its Lambertian wall and lamps), seen
 /// from two directions 5-15° apart (as neighbours see them), at depth 3, a million draws each;
 /// z-tests at [`Z_LIMIT`] per case and pooled over the cases, which a 1% bias of one sign would
 /// move by more than twice that (checked). Negative control: the same formula with the sampler's
@@ -853,6 +864,7 @@ fn continuations_carry_the_radiance_toward_other_domains() {
     let (mut checked, mut glossy, mut caught) = (0, 0, 0);
     let mut rng = Rng::new(11, 3);
     let (mut z_sum, mut sensitivity) = (0.0, 0.0);
+    let mut margins = Vec::new();
     for (k, d) in domains.iter().enumerate().step_by(74) {
         // The primary hit as a sample point seen from the camera (A) and from a direction
         // turned away from it (B).
@@ -879,15 +891,8 @@ fn continuations_carry_the_radiance_toward_other_domains() {
         let draw = |rng: &mut Rng, unfolded: bool| {
             let (out, _) =
                 initial::continuations(&world, &tracer, &si, ns, ng, &surface, wo_a, rng);
-            let Some((outgoing, density)) = out else {
+            let Some((y, density)) = out else {
                 return Vec3::ZERO;
-            };
-            let y = GiSample {
-                p: si.p,
-                ng,
-                ns,
-                surface,
-                outgoing,
             };
             let v = carried(&y, wo_b, density, unfolded);
             if v.is_finite() {
@@ -925,6 +930,7 @@ fn continuations_carry_the_radiance_toward_other_domains() {
             let (wrong, se_wrong) = mean_se(n, || draw(&mut rng, true));
             let z = (wrong - want) / (se_wrong * se_wrong + se_want * se_want).sqrt();
             caught += usize::from(z.abs() >= Z_LIMIT);
+            margins.push(format!("{z:.1}"));
         }
     }
     assert!(
@@ -945,6 +951,7 @@ fn continuations_carry_the_radiance_toward_other_domains() {
     );
     assert!(
         caught > 0,
-        "the unfolded density was caught on none of {glossy} glossy cases"
+        "the unfolded density was caught on none of {glossy} glossy cases (z: {})",
+        margins.join(", ")
     );
 }
