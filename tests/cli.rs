@@ -413,3 +413,24 @@ fn env_and_background_render_and_bad_ones_are_errors() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+/// The threshold of fixed GI sample points is typed by hand in the CLI help, the README and the
+/// C header: each states the value the code uses.
+#[test]
+fn the_fixed_sample_threshold_is_stated_as_the_code_has_it() {
+    let alpha = restir::integrators::restir_gi::FIXED_MAX_ALPHA;
+    let stated = format!("GGX α below {alpha}");
+    let help = restir(&["render", "--help"]);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let read = |f: &str| std::fs::read_to_string(root.join(f)).expect("a file of the repository");
+    for (what, text) in [
+        (
+            "restir render --help",
+            String::from_utf8_lossy(&help.stdout).into_owned(),
+        ),
+        ("README.md", read("README.md")),
+        ("include/restir.h", read("include/restir.h")),
+    ] {
+        assert!(text.contains(&stated), "{what} does not say \"{stated}\"");
+    }
+}

@@ -53,7 +53,7 @@ use super::path::PathTracer;
 use super::reuse::frame::{Reservoirs, Surfaces};
 use super::reuse::ReuseParams;
 
-pub use sample::{BsdfPath, GiSample, LightSample, Outgoing};
+pub use sample::{BsdfPath, GiSample, LightSample, Outgoing, FIXED_MAX_ALPHA};
 pub use settings::{RestirGiError, RestirGiSettings, MAX_GLOSSY_PATHS};
 pub use shift::GiReservoir;
 pub use stats::{RestirGiPassSeconds, RestirGiStats};
