@@ -277,14 +277,7 @@ impl Bsdf {
         if p_spec <= 0.0 {
             return pdf_diffuse;
         }
-        // Visible-normal density D_wo(h) = G1(wo) max(0, wo·h) D(h) / cos θo, times the
-        // reflection Jacobian 1 / (4 wo·h).
-        let h = (wo + wi).normalize();
-        let pdf_specular = if wo.dot(h) > 0.0 {
-            terms.g1 * ggx_d(self.alpha, h.z) / (4.0 * wo.z)
-        } else {
-            0.0
-        };
+        let pdf_specular = self.reflection_pdf(terms, (wo + wi).normalize());
         p_spec * pdf_specular + (1.0 - p_spec) * pdf_diffuse
     }
 
@@ -388,10 +381,22 @@ impl Bsdf {
         // The reflection about h of ωo reaches the mirror image for h = normalize(ωo + ω̄)
         // (a microfacet normal only when above the hemisphere and facing ωo).
         let h = (wo + Vec3::new(wi.x, wi.y, -wi.z)).normalize_or_zero();
-        if h.z > 0.0 && wo.dot(h) > 0.0 {
-            pdf + terms.p_spec * terms.g1 * ggx_d(self.alpha, h.z) / (4.0 * wo.z)
+        if h.z > 0.0 {
+            pdf + terms.p_spec * self.reflection_pdf(terms, h)
         } else {
             pdf
+        }
+    }
+
+    /// The density of the GGX reflection of the ωo of `terms` about the microfacet normal `h`:
+    /// the visible-normal density `G1(wo) max(0, wo·h) D(h) / cos θo` times the reflection
+    /// Jacobian `1 / (4 wo·h)`.
+    fn reflection_pdf(&self, terms: &WoTerms, h: Vec3) -> f32 {
+        let wo = terms.wo;
+        if wo.dot(h) > 0.0 {
+            terms.g1 * ggx_d(self.alpha, h.z) / (4.0 * wo.z)
+        } else {
+            0.0
         }
     }
 }

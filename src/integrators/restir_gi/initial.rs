@@ -321,7 +321,7 @@ pub(super) fn continuations(
         surface: *surface,
         outgoing: Outgoing::Reconnectable { light, path },
     };
-    let density = light.map_or(1.0, |s| s.pdf) * q;
+    let density = y.light_pdf() * q;
     if surface.is_lambertian() {
         // The same light toward every direction above the shading normal (ω toward this
         // primary hit is one), so it is weighed here once, in the measure without the
